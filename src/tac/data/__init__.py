@@ -1,0 +1,1 @@
+"""Datasets of Total Action over (operating condition, fault, combination): format and generation."""
