@@ -1,0 +1,8 @@
+# Parameters of tac_supervisor/supervisor (schema: tac_ros.params.SupervisorParams)
+/**:
+  ros__parameters:
+    channels_from_case: kundur
+    lag_time_s: 0.1
+    repair_method: minimal_error
+    history_frames: 600
+    diagnostics_period_s: 1.0

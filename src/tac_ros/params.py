@@ -1,0 +1,97 @@
+"""Node parameters: one pydantic model per node is the single source of names, defaults,
+types and descriptions. Nodes declare ROS parameters from it; ``config/nodes/*.yaml`` files are
+ros__parameters instances of it, validated by the same model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from tac.errors import ConfigError
+
+
+class NodeParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class GridSimParams(NodeParams):
+    case: str = Field("kundur", description="case name or path (config/cases/<name>.yaml)")
+    operating_condition: str = Field("", description="named OC of the case; empty = base")
+    engine: str = Field("andes", description="simulation engine: andes")
+    step_s: float = Field(1.0 / 120.0, gt=0, description="plant integration/publish step, sim s")
+    real_time_factor: float = Field(1.0, ge=0, description="1 = wall-clock pace, >1 faster, 0 = max")
+    horizon_s: float = Field(20.0, gt=0, description="stop stepping at this sim time")
+    pmu_config: str = Field("", description="PMU placement/impairment YAML; empty = case default")
+    fault_bus: int = Field(0, ge=0, description="scheduled fault bus; 0 = none scheduled")
+    fault_time_s: float = Field(2.0, ge=0, description="scheduled fault time, sim s")
+    fault_duration_s: float = Field(0.05, gt=0, description="fault duration (3 cycles at 60 Hz)")
+
+
+class SupervisorParams(NodeParams):
+    channels_from_case: str = Field("kundur", description="case whose PMU placement sets channels")
+    lag_time_s: float = Field(0.1, ge=0, description="wait deadline before a frame is published")
+    repair_method: str = Field("minimal_error",
+                               description="statistical | minimal_error | dnn")
+    history_frames: int = Field(600, gt=1, description="frames kept for repair models")
+    diagnostics_period_s: float = Field(1.0, gt=0, description="/diagnostics period, sim s")
+
+
+class CoordinatorParams(NodeParams):
+    model: str = Field("", description="trained surrogate artifact; empty = case default")
+    dc_ids: list[str] = Field(default_factory=lambda: ["dc1"], description="DCs coordinated")
+    steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
+    heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
+    search: str = Field("exhaustive", description="exhaustive | sequential | local_search")
+    compute_latency: str = Field("fixed:0", description="injected compute latency (sim s)")
+
+
+class IbrAgentParams(NodeParams):
+    dc_id: str = Field("dc1", description="damping controller this agent drives")
+    in_service: bool = Field(True, description="initial in-service flag")
+    command_latency: str = Field("fixed:0", description="injected command latency, sim s")
+    command_loss_probability: float = Field(0.0, ge=0, le=1, description="drop a command")
+    heartbeat_period_s: float = Field(0.1, gt=0, description="DcStatus heartbeat period, sim s")
+    seed: int = Field(0, description="random seed of the injected impairments")
+
+
+PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
+    "grid_sim": GridSimParams,
+    "supervisor": SupervisorParams,
+    "coordinator": CoordinatorParams,
+    "ibr_agent": IbrAgentParams,
+}
+
+
+def describe(model: type[NodeParams]) -> dict[str, tuple[Any, str]]:
+    """{name: (default, description)} for declaring ROS parameters."""
+    out = {}
+    for name, field in model.model_fields.items():
+        default = field.get_default(call_default_factory=True)
+        out[name] = (default, field.description or "")
+    return out
+
+
+def validate(model: type[NodeParams], values: dict[str, Any], source: str) -> NodeParams:
+    try:
+        return model.model_validate(values)
+    except ValidationError as exc:
+        errs = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        raise ConfigError(f"{source}: invalid parameters for {model.__name__}: {errs}") from exc
+
+
+def load_params_file(path: str | Path, model: type[NodeParams]) -> NodeParams:
+    """Validate a ros__parameters YAML (first node section, or `/**`) against `model`."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{path}: cannot read parameters file: {exc}") from exc
+    if not isinstance(doc, dict) or not doc:
+        raise ConfigError(f"{path}: expected '<node>: {{ros__parameters: {{...}}}}'")
+    section = next(iter(doc.values()))
+    if not isinstance(section, dict) or "ros__parameters" not in section:
+        raise ConfigError(f"{path}: missing 'ros__parameters' under {next(iter(doc))!r}")
+    return validate(model, section["ros__parameters"] or {}, str(path))

@@ -1,0 +1,1 @@
+"""Runs the Total-Action surrogate on the fault-clear trigger and switches the DCs."""

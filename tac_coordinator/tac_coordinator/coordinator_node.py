@@ -1,0 +1,25 @@
+"""`coordinator` node: thin adapter; parameters in tac_ros.params.CoordinatorParams."""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+
+from tac_ros.node import declare_params, run_node
+from tac_ros.params import CoordinatorParams
+
+
+class CoordinatorNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("coordinator", **kwargs)
+        self.params = declare_params(self, CoordinatorParams)
+        self.get_logger().info(f"coordinator up: {self.params.model_dump()}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(CoordinatorNode, args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One node per damping controller: applies q after an injected latency, heartbeats."""

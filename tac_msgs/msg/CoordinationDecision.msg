@@ -1,0 +1,13 @@
+# One coordination decision taken on a fault-clear trigger.
+std_msgs/Header header
+uint64 decision_id
+uint64 event_id
+string[] dc_ids
+float64[] q                 # chosen on/off per dc_id
+float64 ta_chosen           # estimated Total Action of the chosen combination
+float64 ta_all_off          # estimated Total Action with every DC off
+float64[] ta_candidates     # estimate for every evaluated combination
+uint8[] candidates          # evaluated combinations, row-major [n_candidates x n_dc], 0/1
+string[] excluded_dc_ids    # out of service or silent: forced off, left out of the search
+float64 inference_time_s
+string model_id

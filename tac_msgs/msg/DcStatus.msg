@@ -1,0 +1,9 @@
+# IBR agent -> plant and coordinator: applied q, in-service flag, heartbeat.
+std_msgs/Header header
+string dc_id
+float64 applied_q
+bool in_service
+uint64 decision_id          # decision the applied q came from (0: none yet)
+float64 p_osc_pu
+float64 p_ref_pu
+float64 command_latency_s   # measured from SwitchCommand stamp to application

@@ -1,0 +1,1 @@
+"""Aligns PMU streams into frames and repairs dropped, late and asynchronous samples."""

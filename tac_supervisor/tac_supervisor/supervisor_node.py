@@ -1,0 +1,25 @@
+"""`supervisor` node: thin adapter; parameters in tac_ros.params.SupervisorParams."""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+
+from tac_ros.node import declare_params, run_node
+from tac_ros.params import SupervisorParams
+
+
+class SupervisorNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("supervisor", **kwargs)
+        self.params = declare_params(self, SupervisorParams)
+        self.get_logger().info(f"supervisor up: {self.params.model_dump()}")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SupervisorNode, args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

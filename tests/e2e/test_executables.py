@@ -1,0 +1,68 @@
+"""Every node executable resolves through the ament index, starts as its own process, is seen on
+the graph by another process, and stops cleanly on SIGINT."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tac_ros.params import PARAMS_BY_EXECUTABLE
+
+pytestmark = pytest.mark.ros
+
+EXECUTABLES = [("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor"),
+               ("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent")]
+
+
+def _tac(*args, **kw):
+    return [sys.executable, "-m", "tac.cli", *args]
+
+
+def test_nodes_lists_every_executable():
+    out = subprocess.run(_tac("nodes"), capture_output=True, text=True, timeout=60, check=True)
+    listed = {tuple(line.split()) for line in out.stdout.splitlines()}
+    for pair in EXECUTABLES:
+        assert pair in listed
+    assert set(PARAMS_BY_EXECUTABLE) == {exe for _, exe in EXECUTABLES}
+
+
+def test_unknown_executable_is_a_clear_error():
+    out = subprocess.run(_tac("run", "tac_grid_sim", "nope"), capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 1
+    assert "no executable 'nope' in package 'tac_grid_sim'" in out.stderr
+    assert "grid_sim" in out.stderr
+
+
+@pytest.mark.parametrize(("package", "executable"), EXECUTABLES)
+def test_executable_starts_is_seen_and_stops(ros, repo, package, executable):
+    params = repo / "config" / "nodes" / f"{executable}.yaml"
+    proc = subprocess.Popen(
+        _tac("run", package, executable, "--ros-args", "--params-file", str(params),
+             "-r", f"__node:=probe_{executable}"),
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    try:
+        observer = ros.node("observer")
+        seen = ros.spin_until(
+            lambda: f"probe_{executable}" in observer.get_node_names(), timeout=30.0)
+        assert seen, f"{executable} never appeared on the graph"
+    finally:
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert f"{executable} up" in out
+    assert "Traceback" not in out
+
+
+def test_bad_parameter_value_fails_with_its_name():
+    out = subprocess.run(
+        _tac("run", "tac_grid_sim", "grid_sim", "--ros-args", "-p", "real_time_factor:=-2.0"),
+        capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "real_time_factor" in out.stderr
