@@ -27,8 +27,9 @@ PIP=("$VENV/bin/python" -m pip --disable-pip-version-check)
 deps_hash="$(hash_of requirements.txt constraints.txt pyproject.toml)"
 if [ "$(cat "$VENV/.tac-deps" 2>/dev/null)" != "$deps_hash" ]; then
   say "installing pinned packages (first run: a few minutes)"
-  "${PIP[@]}" install -q -c constraints.txt -r requirements.txt
-  "${PIP[@]}" install -q --no-deps --no-build-isolation -e .
+  quiet_pip() { "${PIP[@]}" "$@" 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }; return "${PIPESTATUS[0]}"; }
+  quiet_pip install -q -c constraints.txt -r requirements.txt || die "pip install failed (see above)"
+  quiet_pip install -q --no-deps --no-build-isolation -e . || die "pip install of tac failed"
   "$VENV/bin/python" scripts/fix_ros_cmake.py
   echo "$deps_hash" > "$VENV/.tac-deps"
 else
@@ -41,6 +42,7 @@ src_files=$(find tac_msgs tac_grid_sim tac_supervisor tac_coordinator tac_ibr_ag
 build_hash="$(printf '%s\n' "$deps_hash" $src_files | cat - $src_files | sha256sum | cut -c1-16)"
 if [ "$(cat install/.tac-build 2>/dev/null)" != "$build_hash" ]; then
   say "colcon build"
+  mkdir -p log
   (
     export VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
