@@ -11,7 +11,7 @@ die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
 
 # -- prerequisites -----------------------------------------------------------------------------
 command -v "$PY" >/dev/null 2>&1 || die "$PY not found: install Python 3.11 (Debian 12: apt-get install python3.11 python3.11-venv python3.11-dev), or set TAC_PYTHON"
-"$PY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || die "$PY is $("$PY" -V 2>&1), the ROS 2 Jazzy wheels need Python 3.11: set TAC_PYTHON to a 3.11 interpreter"
+"$PY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || die "$PY is $("$PY" -c 'import sys; print("Python", sys.version.split()[0])' 2>/dev/null || echo 'not runnable'), the ROS 2 Jazzy wheels need Python 3.11: set TAC_PYTHON to a 3.11 interpreter"
 "$PY" -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' || die "Python 3.11 headers missing (Debian: apt-get install python3.11-dev)"
 command -v cmake >/dev/null 2>&1 || die "cmake not found (Debian: apt-get install cmake)"
 command -v g++ >/dev/null 2>&1 || die "g++ not found (Debian: apt-get install g++)"

@@ -40,21 +40,32 @@ class SupervisorParams(NodeParams):
 
 
 class CoordinatorParams(NodeParams):
-    model: str = Field("", description="trained surrogate artifact; empty = case default")
-    dc_ids: list[str] = Field(default_factory=lambda: ["dc1"], description="DCs coordinated")
+    case: str = Field("kundur", description="case name or path; must match the model's case hash")
+    model: str = Field("", description="trained surrogate folder; empty = models/<case>/default")
     steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
     heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
-    search: str = Field("exhaustive", description="exhaustive | sequential | local_search")
-    compute_latency: str = Field("fixed:0", description="injected compute latency (sim s)")
+    search: str = Field("auto", description="auto | exhaustive | sequential | local")
+    compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML")
 
 
 class IbrAgentParams(NodeParams):
     dc_id: str = Field("dc1", description="damping controller this agent drives")
     in_service: bool = Field(True, description="initial in-service flag")
-    command_latency: str = Field("fixed:0", description="injected command latency, sim s")
-    command_loss_probability: float = Field(0.0, ge=0, le=1, description="drop a command")
+    command_latency: str = Field("0.0", description="injected command latency (sim s), Latency YAML,"
+                                 " e.g. 0.149 or {kind: uniform, low: 0.1, high: 0.2, loss: 0.1}")
     heartbeat_period_s: float = Field(0.1, gt=0, description="DcStatus heartbeat period, sim s")
     seed: int = Field(0, description="random seed of the injected impairments")
+
+
+def latency(spec: str, name: str):
+    """A `tac.latency.Latency` from its YAML text (a number = fixed seconds)."""
+    from tac.latency import Latency, parse_config
+
+    try:
+        data = yaml.safe_load(spec) if spec.strip() else 0.0
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"parameter {name}: not YAML: {exc}") from exc
+    return parse_config(Latency, data, source=f"parameter {name}")
 
 
 PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
@@ -94,4 +105,6 @@ def load_params_file(path: str | Path, model: type[NodeParams]) -> NodeParams:
     section = next(iter(doc.values()))
     if not isinstance(section, dict) or "ros__parameters" not in section:
         raise ConfigError(f"{path}: missing 'ros__parameters' under {next(iter(doc))!r}")
-    return validate(model, section["ros__parameters"] or {}, str(path))
+    values = dict(section["ros__parameters"] or {})
+    values.pop("use_sim_time", None)  # rclpy's own parameter, allowed in every file
+    return validate(model, values, str(path))

@@ -17,7 +17,7 @@ def test_shipped_params_file_matches_schema(repo, executable):
     import yaml
 
     text = yaml.safe_load((repo / "config" / "nodes" / f"{executable}.yaml").read_text())
-    assert set(next(iter(text.values()))["ros__parameters"]) == set(describe(model))
+    assert set(next(iter(text.values()))["ros__parameters"]) - {"use_sim_time"} == set(describe(model))
     assert params.model_dump() == model().model_dump()
 
 

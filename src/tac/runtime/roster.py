@@ -1,0 +1,41 @@
+"""Which DCs may take part in a decision: in service and heard from recently."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class DcState:
+    last_heard: float | None = None
+    in_service: bool = False
+    applied_q: float = 0.0
+    decision_id: int = 0
+
+
+class DcRoster:
+    def __init__(self, dc_ids: list[str], timeout_s: float) -> None:
+        self.dc_ids = list(dc_ids)
+        self.timeout_s = timeout_s
+        self.state = {d: DcState() for d in self.dc_ids}
+
+    def heard(self, dc_id: str, t: float, in_service: bool, applied_q: float = 0.0,
+              decision_id: int = 0) -> bool:
+        """Record a heartbeat; False for a DC this roster does not know."""
+        s = self.state.get(dc_id)
+        if s is None:
+            return False
+        s.last_heard, s.in_service, s.applied_q, s.decision_id = t, in_service, applied_q, decision_id
+        return True
+
+    def available(self, now: float) -> np.ndarray:
+        """[n_c] bool: in service and heard within the timeout."""
+        return np.array([
+            s.in_service and s.last_heard is not None and now - s.last_heard <= self.timeout_s
+            for s in (self.state[d] for d in self.dc_ids)
+        ], bool)
+
+    def excluded(self, now: float) -> list[str]:
+        return [d for d, ok in zip(self.dc_ids, self.available(now), strict=True) if not ok]

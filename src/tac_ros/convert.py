@@ -1,0 +1,26 @@
+"""Conversions between ROS messages and core values (times in float seconds)."""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+
+
+def to_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def to_stamp(t: float) -> Time:
+    if not math.isfinite(t) or t < 0:
+        raise ValueError(f"cannot stamp time {t!r}")
+    sec = int(math.floor(t))
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=sec, nanosec=nsec)
+
+
+def now_s(node) -> float:
+    """The node's clock (sim time when use_sim_time) in seconds."""
+    return node.get_clock().now().nanoseconds * 1e-9

@@ -1,0 +1,24 @@
+"""Topic and service names of the graph (DESIGN.md section 3), in one place."""
+
+CLOCK = "/clock"
+EVENTS = "/grid/events"
+FRAMES = "/supervisor/frames"
+DECISION = "/coordinator/decision"
+DIAGNOSTICS = "/diagnostics"
+INJECT_FAULT = "/grid/inject_fault"
+
+
+def pmu(pmu_id: str) -> str:
+    return f"/grid/pmu/{pmu_id}"
+
+
+def q_cmd(dc_id: str) -> str:
+    return f"/ibr/{dc_id}/q_cmd"
+
+
+def dc_status(dc_id: str) -> str:
+    return f"/ibr/{dc_id}/status"
+
+
+def set_in_service(dc_id: str) -> str:
+    return f"/ibr/{dc_id}/set_in_service"

@@ -1,0 +1,72 @@
+"""Online core: y0 capture on the protection signal, the DC roster, the agent's latency pipeline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tac.latency import Latency
+from tac.runtime import AgentCore, Command, DcRoster, FeatureCapture
+
+
+def _frame(t, flow, f_gen, f_ref):
+    return {"p[6-7]": flow, "p[4-16]": -flow, "f[10]": f_gen, "f[14]": f_ref}
+
+
+def test_capture_averages_prefault_window_and_takes_first_frame_after_clearing():
+    cap = FeatureCapture(["6-7", "4-16"], [10], reference_bus=14, window_s=0.5)
+    for k in range(100):  # 0 .. 1.98 s at 50 fps; flow ramps so the window mean is checkable
+        t = k * 0.02
+        assert cap.add_frame(t, _frame(t, 100.0 + t, 60.0, 60.0)) is None
+    cap.fault_applied(2.0)
+    assert cap.add_frame(2.02, _frame(2.02, 0.0, 59.5, 59.9)) is None  # fault on: nothing yet
+    cap.fault_cleared(2.05)
+    assert cap.add_frame(2.04, _frame(2.04, 0.0, 59.4, 59.9)) is None  # before clearing
+    got = cap.add_frame(2.06, _frame(2.06, 5.0, 60.1, 59.95))
+    assert got is not None
+    window = [100.0 + k * 0.02 for k in range(100) if 1.5 <= k * 0.02 <= 2.0]
+    assert got.y0[0] == pytest.approx(np.mean(window))
+    assert got.y0[1] == pytest.approx(-np.mean(window))
+    assert got.y0[2] == pytest.approx(0.15)
+    assert got.window_frames == len(window)
+    assert cap.add_frame(2.08, _frame(2.08, 5.0, 60.1, 59.95)) is None  # only once
+
+
+def test_capture_waits_for_a_complete_frame():
+    cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
+    cap.add_frame(1.0, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})
+    cap.fault_applied(2.0)
+    cap.fault_cleared(2.05)
+    assert cap.add_frame(2.1, {"p[6-7]": 1.0, "f[10]": float("nan"), "f[14]": 60.0}) is None
+    assert cap.add_frame(2.12, {"p[6-7]": 1.0, "f[10]": 60.2, "f[14]": 60.0}) is not None
+
+
+def test_roster_leaves_out_silent_and_out_of_service_dcs():
+    r = DcRoster(["a", "b", "c"], timeout_s=1.0)
+    r.heard("a", 10.0, True)
+    r.heard("b", 10.0, False)
+    assert not r.heard("zz", 10.0, True)
+    assert r.available(10.5).tolist() == [True, False, False]
+    assert r.available(11.5).tolist() == [False, False, False]
+    assert r.excluded(10.5) == ["b", "c"]
+
+
+def test_agent_applies_after_latency_and_drops_lost_commands():
+    a = AgentCore("dc1", Latency.fixed(0.149))
+    assert a.command(Command(1, 1.0, stamp=2.0), now=2.0)
+    assert a.step(2.1) == [] and a.q == 0.0
+    (applied,) = a.step(2.15)
+    assert a.q == 1.0 and applied.latency == pytest.approx(0.149)
+    lossy = AgentCore("dc2", Latency.fixed(0.0, loss=1.0))
+    assert not lossy.command(Command(1, 1.0, 0.0), 0.0)
+    assert lossy.lost == 1 and lossy.step(1.0) == []
+
+
+def test_agent_out_of_service_forces_off_and_ignores_commands():
+    a = AgentCore("dc1", Latency.fixed(0.0))
+    a.command(Command(1, 1.0, 0.0), 0.0)
+    a.step(0.0)
+    a.set_in_service(False)
+    assert a.q == 0.0
+    assert not a.command(Command(2, 1.0, 1.0), 1.0)
+    assert not AgentCore("x", Latency.fixed(0)).command(Command(1, 0.5, 0), 0)  # q must be 0/1
