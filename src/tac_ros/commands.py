@@ -53,6 +53,7 @@ def register(cli) -> None:
 
 
 def _register_demo(cli) -> None:
-    from tac_ros import demo
+    from tac_ros import bag_cli, demo
 
     demo.register(cli)
+    bag_cli.register(cli)
