@@ -56,7 +56,9 @@ class Latency(BaseModel):
     @model_validator(mode="after")
     def _check(self) -> Latency:
         if self.kind == "uniform" and self.high < self.low:
-            raise ValueError(f"uniform latency needs high >= low (low={self.low}, high={self.high})")
+            raise ValueError(
+                f"uniform latency needs high >= low (low={self.low}, high={self.high})"
+            )
         return self
 
     # -- factories -------------------------------------------------------------------------
