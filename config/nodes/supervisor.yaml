@@ -2,8 +2,9 @@
 /**:
   ros__parameters:
     use_sim_time: true
-    channels_from_case: kundur
+    case: kundur
+    pmu_config: ""
     lag_time_s: 0.1
-    repair_method: minimal_error
-    history_frames: 600
+    repair_method: minimal-error
+    poll_period_s: 0.005
     diagnostics_period_s: 1.0

@@ -53,7 +53,10 @@ def register(cli) -> None:
 
 
 def _register_demo(cli) -> None:
-    from tac_ros import bag_cli, demo
+    from tac_ros import bag_cli, bench_graph, demo, experiment_delay, launch_cli
 
+    bench_graph.register(cli)
+    experiment_delay.register(cli)
     demo.register(cli)
     bag_cli.register(cli)
+    launch_cli.register(cli)

@@ -1,56 +1,157 @@
 """`tac demo`: the README main job.
 
-Until the closed-loop demo lands (issue 6), it honestly does what exists: starts the four nodes
-of the graph as separate processes, checks that each appears on the ROS graph, and stops them.
+Starts the default graph (plant, supervisor, coordinator with the shipped model, one agent per
+DC) as separate processes on sim time, records every tac topic to an MCAP bag, lets one fault
+happen, then prints the decision and the Total Action of the closed-loop run against no DC and
+the case's fixed DC set (re-simulated offline on the same OC and fault), and writes a plot and a
+Markdown report beside the bag.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import shutil
 import time
+from pathlib import Path
 
-from tac_ros.launch import NodeProcess, ProcessGroup
-from tac_ros.workspace import repo_root
+import numpy as np
 
-GRAPH = [("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor"),
-         ("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent")]
+from tac.errors import ArtifactError, TacError
+from tac_ros.graph import load_graph, processes
+from tac_ros.launch import ProcessGroup
+from tac_ros.workspace import repo_root, ros_env
 
 
-def _graph_names(timeout: float, expected: set[str]) -> set[str]:
+def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: float) -> int:
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from tac_ros.bag import BagRecorder
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
+    node = rclpy.create_node("tac_demo_recorder", context=ctx,
+                             parameter_overrides=[Parameter("use_sim_time", value=True)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    rec = BagRecorder(node, bag, discover_period_s=0.2)
+    end = time.monotonic() + timeout
     try:
-        node = rclpy.create_node("tac_demo_observer", context=ctx)
-        end = time.monotonic() + timeout
-        names: set[str] = set()
-        while time.monotonic() < end and not expected <= names:
-            names = set(node.get_node_names())
-            time.sleep(0.1)
-        node.destroy_node()
-        return names
+        while time.monotonic() < end and not result_json.exists() and all(group.alive()):
+            ex.spin_once(timeout_sec=0.05)
+        tail = time.monotonic() + 1.0
+        while time.monotonic() < tail:
+            ex.spin_once(timeout_sec=0.05)
     finally:
+        rec.close()
+        node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+    return rec.count
+
+
+def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon: float,
+                    rtf: float, timeout: float, verbose: bool = False, extra=None) -> dict:
+    """One closed-loop run of the graph (separate processes, sim time) with a bag; returns the
+    plant's summary (S, q log, events), the decision and the E(t) trace."""
+    import os
+
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    result = out / "run"
+    over = {"grid_sim": {"real_time_factor": rtf, "horizon_s": horizon, "fault_bus": fault_bus,
+                         "result_path": str(result)}}
+    for k, v in (extra or {}).items():
+        over.setdefault(k, {}).update(v)
+    os.environ.update(ros_env())
+    t0 = time.monotonic()
+    with ProcessGroup(processes(spec, str(graph), over), quiet=not verbose) as group:
+        n = _record_until(result.with_suffix(".json"), out / "bag", group, timeout)
+        codes = group.stop()
+    wall = time.monotonic() - t0
+    if not result.with_suffix(".json").exists():
+        raise TacError(f"the plant did not reach the horizon in {timeout:.0f}s "
+                       f"(exit codes {codes}); rerun with --verbose to see the nodes' logs")
+    summary = json.loads(result.with_suffix(".json").read_text())
+    if summary.get("failed"):
+        raise TacError(f"simulation failed: {summary['failed']}")
+    trace = np.load(result.with_suffix(".npz"))
+    return {"summary": summary, "decision": last_decision(out / "bag"), "messages": n,
+            "wall_s": wall, "t": trace["t"], "E": trace["E"], "bag": out / "bag"}
+
+
+def last_decision(bag: Path):
+    from tac_ros.bag import decode, read_bag
+
+    msgs = [m for m in read_bag(bag) if m.topic == "/coordinator/decision"]
+    return decode(msgs[-1]) if msgs else None
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = repo_root() / "config" / "nodes"
-    nodes = [NodeProcess(p, e, ["--params-file", str(cfg / f"{e}.yaml")]) for p, e in GRAPH]
-    print("TAC demo (interim): the closed-loop WECC-179 demo arrives with issue 6; this run starts")
-    print("the four nodes of the graph as separate processes and checks them on the ROS graph.")
-    with ProcessGroup(nodes, quiet=not args.verbose) as group:
-        names = _graph_names(args.timeout, {e for _, e in GRAPH})
-        for (pkg, exe), alive in zip(GRAPH, group.alive(), strict=True):
-            state = "on graph" if exe in names else "NOT SEEN"
-            print(f"  {pkg}/{exe}: {state}{'' if alive else ' (exited)'}")
-        codes = group.stop()
-    ok = all(e in names for _, e in GRAPH) and all(c == 0 for c in codes)
-    print(f"demo {'ok' if ok else 'FAILED'}: nodes={len(GRAPH)} exit_codes={codes}")
-    return 0 if ok else 1
+    from tac.experiments.compare import counterfactuals
+    from tac.experiments.report import plot_energy, write_report
+    from tac.grid import Fault, load_case
+
+    root = repo_root()
+    graph = Path(args.graph or root / "config" / "graph" / f"{args.case}.yaml")
+    spec = load_graph(graph)
+    case = load_case(spec.case)
+    model_dir = Path(args.model) if args.model else root / "models" / case.case_id / "default"
+    if not (model_dir / "model.json").is_file():
+        raise ArtifactError(f"{model_dir}: no shipped model for case {case.case_id!r}; "
+                            f"train one (reports/learn/README.md has the commands)")
+    out = Path(args.out or root / "runs" / "demo" / case.case_id)
+    fault_bus = args.fault_bus or case.fault_buses[0]
+    print(f"TAC demo: case {case.case_id}, fault at bus {fault_bus} (t={case.spec.t_fault}s, "
+          f"cleared after {case.spec.t_clear - case.spec.t_fault:.3f}s), horizon {args.horizon}s,"
+          f" graph {graph.relative_to(root) if graph.is_relative_to(root) else graph}")
+    r = run_closed_loop(spec, graph, case, out, fault_bus, args.horizon, args.real_time_factor,
+                        args.timeout, args.verbose,
+                        extra={"coordinator": {"model": str(model_dir.resolve())}})
+    summary, decision, wall, n = r["summary"], r["decision"], r["wall_s"], r["messages"]
+    if decision is None:
+        raise TacError("no coordination decision was recorded (rerun with --verbose)")
+    chosen = np.array(decision.q, np.uint8)
+    applied = [t for t, _, _ in summary["q_log"]]
+    t_clear = next(t for _, kind, _, t in summary["events"] if kind == 1)
+    t_switch = min(applied) if applied else t_clear + 0.5
+    print(f"recorded {n} messages in {wall:.1f}s wall; decision {decision.decision_id}: "
+          f"q={chosen.tolist()} for {list(decision.dc_ids)} "
+          f"(estimated S {decision.ta_chosen:.4g} vs all off {decision.ta_all_off:.4g}, "
+          f"{decision.inference_time_s * 1e3:.2f} ms), applied at t={t_switch:.3f}s")
+    fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
+    schemes = counterfactuals(case, None, fault, chosen, t_switch, args.horizon, best=args.best)
+    S_loop = float(summary["S"])
+    S_none = schemes[0].S
+    rows = [("DIC closed loop (this run)", chosen, S_loop)] + [(s.name, s.q, s.S) for s in schemes]
+    print(f"{'scheme':30s} {'q':>22s} {'Total Action':>13s} {'vs no DC':>9s}")
+    for name, q, S in rows:
+        print(f"{name:30s} {str(q.tolist()):>22s} {S:13.5g} {100 * (1 - S / S_none):8.1f}%")
+    png = plot_energy(out / "energy.png", r["t"], r["E"], schemes,
+                      t0=summary["t0"], title=f"{case.case_id}: fault at bus {fault_bus}")
+    write_report(out / "README.md", case, fault, decision, rows, png, out / "bag", wall)
+    fixed = next(s for s in schemes if s.name == "fixed set")
+    print(f"wrote {out / 'README.md'}, {png.name} and the bag {out / 'bag'}")
+    print(f"demo case={case.case_id} fault={fault_bus} q={''.join(map(str, chosen))} "
+          f"S_dic={S_loop:.5g} S_nodc={S_none:.5g} S_fixed={fixed.S:.5g} "
+          f"reduction_vs_nodc={100 * (1 - S_loop / S_none):.1f}%")
+    return 0
 
 
 def register(cli) -> None:
-    p = cli.command("demo", help="Run the main job on the embedded default case.", func=run)
-    p.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the graph")
+    p = cli.command("demo", help="The main job: the graph in closed loop on one fault, with a "
+                    "report, a plot and a bag.", func=run)
+    p.add_argument("--case", default="kundur", help="case with a shipped model (default kundur)")
+    p.add_argument("--graph", help="graph file (default config/graph/<case>.yaml)")
+    p.add_argument("--model", help="surrogate folder (default models/<case>/default)")
+    p.add_argument("--fault-bus", type=int, default=0, help="default: the case's first fault bus")
+    p.add_argument("--horizon", type=float, default=20.0, help="simulated seconds")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="1 = wall-clock pace (default: the graph's latencies are then real); "
+                   "0 = as fast as possible (the plant may outrun the graph)")
+    p.add_argument("--best", action="store_true", help="also simulate every combination")
+    p.add_argument("--out", help="output folder (default runs/demo/<case>)")
+    p.add_argument("--timeout", type=float, default=900.0, help="wall seconds")
     p.add_argument("--verbose", action="store_true", help="show the nodes' logs")

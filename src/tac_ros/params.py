@@ -21,21 +21,24 @@ class GridSimParams(NodeParams):
     case: str = Field("kundur", description="case name or path (config/cases/<name>.yaml)")
     operating_condition: str = Field("", description="named OC of the case; empty = base")
     engine: str = Field("andes", description="simulation engine: andes")
-    step_s: float = Field(1.0 / 120.0, gt=0, description="plant integration/publish step, sim s")
+    step_s: float = Field(0.0, ge=0, description="plant step, sim s; 0 = the case integration step "
+                          "(keeps online y0 identical to the data set's)")
     real_time_factor: float = Field(1.0, ge=0, description="1 = wall-clock pace, >1 faster, 0 = max")
     horizon_s: float = Field(20.0, gt=0, description="stop stepping at this sim time")
     pmu_config: str = Field("", description="PMU placement/impairment YAML; empty = case default")
     fault_bus: int = Field(0, ge=0, description="scheduled fault bus; 0 = none scheduled")
     fault_time_s: float = Field(2.0, ge=0, description="scheduled fault time, sim s")
     fault_duration_s: float = Field(0.05, gt=0, description="fault duration (3 cycles at 60 Hz)")
+    result_path: str = Field("", description="at the horizon, write the run (E(t), S, q log) here")
 
 
 class SupervisorParams(NodeParams):
-    channels_from_case: str = Field("kundur", description="case whose PMU placement sets channels")
+    case: str = Field("kundur", description="case whose PMU placement sets the channels")
+    pmu_config: str = Field("", description="the PMU YAML the plant uses (reporting rate)")
     lag_time_s: float = Field(0.1, ge=0, description="wait deadline before a frame is published")
-    repair_method: str = Field("minimal_error",
-                               description="statistical | minimal_error | dnn")
-    history_frames: int = Field(600, gt=1, description="frames kept for repair models")
+    repair_method: str = Field("minimal-error",
+                               description="statistical | minimal-error | dnn | none")
+    poll_period_s: float = Field(0.005, gt=0, description="how often due frames are emitted, sim s")
     diagnostics_period_s: float = Field(1.0, gt=0, description="/diagnostics period, sim s")
 
 

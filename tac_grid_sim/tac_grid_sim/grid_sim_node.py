@@ -1,20 +1,154 @@
-"""`grid_sim` node: thin adapter; parameters in tac_ros.params.GridSimParams."""
+"""`grid_sim` node: the plant. Steps the simulation on a fixed grid at a real-time factor,
+publishes /clock, impaired PMU samples when they arrive, and FaultEvents (applied / cleared: the
+protection signal); applies each DC's q when that agent's DcStatus arrives.
+Logic: tac.runtime.PlantRunner over a tac.grid engine."""
 
 from __future__ import annotations
 
+import json
 import sys
+import time
+from pathlib import Path
 
+import numpy as np
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
+from tac.errors import ConfigError, SimulationError, TacError
+from tac.grid import load_case, make_engine
+from tac.grid.fault import Fault
+from tac.runtime.plant import PlantRunner, fleet_configs
+from tac_msgs.msg import DcStatus, FaultEvent, PmuSample
+from tac_msgs.srv import InjectFault
+from tac_ros import qos, topics
+from tac_ros.convert import to_stamp
+from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
 
 
 class GridSimNode(Node):
-    def __init__(self, **kwargs) -> None:
-        super().__init__("grid_sim", **kwargs)
-        self.params = declare_params(self, GridSimParams)
-        self.get_logger().info(f"grid_sim up: {self.params.model_dump()}")
+    def __init__(self, node_name: str = "grid_sim", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        p = self.params = declare_params(self, GridSimParams)
+        if self.get_parameter("use_sim_time").value:
+            raise ConfigError("grid_sim publishes /clock: run it with use_sim_time false")
+        self.case = load_case(p.case)
+        t0 = time.perf_counter()
+        engine = make_engine(p.engine, self.case, p.operating_condition or None)
+        self.step_s = p.step_s or engine.dt
+        self.plant = PlantRunner(self.case, engine, fleet_configs(self.case, p.pmu_config),
+                                 self.step_s)
+        self.get_logger().info(f"{p.engine} engine ready in {time.perf_counter() - t0:.1f}s "
+                               f"({self.case.case_id}, OC {engine.oc.name}, "
+                               f"{len(self.plant.fleet.streams)} PMUs, DCs {self.case.dc_ids})")
+        self.diag = Diagnostics(self)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
+        self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.PMU)
+                         for pid in self.plant.fleet.streams}
+        for dc in self.case.dc_ids:
+            self.create_subscription(DcStatus, topics.dc_status(dc), self._on_status, qos.RELIABLE)
+        self.create_service(InjectFault, topics.INJECT_FAULT, self._on_inject)
+        if p.fault_bus:
+            self.plant.schedule_fault(Fault(p.fault_bus, p.fault_time_s,
+                                            p.fault_time_s + p.fault_duration_s))
+        self.done = False
+        self._wall0, self._sim0, self._steps = time.perf_counter(), self.plant.t, 0
+        period = self.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
+        self.timer = self.create_timer(period, self._step)
+        self._publish_clock()
+        self.get_logger().info(f"grid_sim up: {p.model_dump()}")
+
+    # -- inputs ------------------------------------------------------------------------------
+    def _on_status(self, msg: DcStatus) -> None:
+        if msg.dc_id not in self.case.dc_ids or msg.applied_q not in (0.0, 1.0):
+            return self.diag.dropped_message(topics.dc_status(msg.dc_id),
+                                             f"dc_id {msg.dc_id!r} / q {msg.applied_q!r} invalid")
+        q = msg.applied_q if msg.in_service else 0.0
+        if self.plant.set_q(msg.dc_id, q):
+            self.get_logger().info(f"t={self.plant.t:.3f}s {msg.dc_id} q={q:g} "
+                                   f"(decision {msg.decision_id})")
+
+    def _on_inject(self, req: InjectFault.Request, res: InjectFault.Response):
+        p = self.params
+        start = req.at_time_s if req.at_time_s > 0 else self.plant.t + self.step_s
+        dur = req.duration_s if req.duration_s > 0 else p.fault_duration_s
+        try:
+            fault = Fault(int(req.bus), start, start + dur, req.impedance_pu or None)
+            res.event_id = self.plant.schedule_fault(fault)
+            res.accepted, res.message = True, f"fault at bus {req.bus} from t={start:.3f}s"
+        except (TacError, ValueError) as exc:
+            res.accepted, res.message = False, str(exc)
+        self.get_logger().info(f"inject fault: {res.message}")
+        return res
+
+    # -- the loop ----------------------------------------------------------------------------
+    def _publish_clock(self) -> None:
+        self.clock_pub.publish(Clock(clock=to_stamp(self.plant.t)))
+
+    def _step(self) -> None:
+        if self.done:
+            return
+        try:
+            out = self.plant.step()
+        except SimulationError as exc:
+            self.get_logger().error(f"simulation failed: {exc}")
+            self.diag.publish(2, f"simulation failed: {exc}")
+            return self._finish(failed=str(exc))
+        self._steps += 1
+        self._publish_clock()
+        for ev in out.events:
+            msg = FaultEvent(event_id=ev.event_id, kind=ev.kind, bus=ev.bus,
+                             fault_time_s=ev.fault.t_fault, clear_time_s=ev.fault.t_clear)
+            msg.header.stamp, msg.header.frame_id = to_stamp(ev.t), "grid"
+            self.event_pub.publish(msg)
+            self.get_logger().info(f"t={ev.t:.3f}s fault {'applied' if ev.kind == 0 else 'cleared'}"
+                                   f" at bus {ev.bus}")
+        for s in out.samples:
+            self.pmu_pubs[s.pmu_id].publish(_to_msg(s))
+        if self._steps % 120 == 0:
+            self.diag.ok("stepping", {"t": f"{self.plant.t:.3f}", "rtf": f"{self.rtf():.2f}"})
+        if self.plant.t >= self.params.horizon_s - 1e-9:
+            self._finish()
+
+    def rtf(self) -> float:
+        wall = time.perf_counter() - self._wall0
+        return (self.plant.t - self._sim0) / wall if wall > 0 else 0.0
+
+    def _finish(self, failed: str = "") -> None:
+        self.done = True
+        self.timer.cancel()
+        res = self.plant.result()
+        self.get_logger().info(f"horizon reached: t={self.plant.t:.3f}s S={res['S']:.6g} "
+                               f"(from t0={res['t0']:.3f}s), real-time factor {self.rtf():.2f}")
+        if self.params.result_path:
+            write_result(Path(self.params.result_path), res, self.rtf(), failed,
+                         self.case.case_id)
+
+
+def _to_msg(s) -> PmuSample:
+    m = PmuSample(seq=s.seq, bus=s.bus, frequency_hz=s.frequency, rocof_hz_s=s.rocof,
+                  voltage_pu=s.vm, voltage_angle_rad=s.va, flow_ids=list(s.flow_ids),
+                  flow_mw=[float(v) for v in s.flows], stat=s.stat)
+    m.header.stamp, m.header.frame_id = to_stamp(max(s.stamp, 0.0)), s.pmu_id
+    return m
+
+
+def write_result(path: Path, res: dict, rtf: float, failed: str, case_id: str) -> None:
+    """The run: E(t) trace (npz) and a JSON summary beside it, written atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, t=res["t"], E=res["E"])
+    tmp.replace(path.with_suffix(".npz"))
+    summary = {"case": case_id, "S": res["S"], "t0": res["t0"], "q_log": res["q_log"],
+               "events": res["events"], "real_time_factor": rtf, "failed": failed}
+    tmpj = path.with_suffix(".tmp.json")
+    tmpj.write_text(json.dumps(summary, indent=2))
+    tmpj.replace(path.with_suffix(".json"))
+
+
+NODE_CLASS = GridSimNode
 
 
 def main(args: list[str] | None = None) -> int:

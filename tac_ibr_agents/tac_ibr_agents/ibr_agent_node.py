@@ -21,8 +21,8 @@ STEP_S = 0.001  # how often due commands are checked (sim s); /clock granularity
 
 
 class IbrAgentNode(Node):
-    def __init__(self, **kwargs) -> None:
-        super().__init__("ibr_agent", **kwargs)
+    def __init__(self, node_name: str = "ibr_agent", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
         p = self.params = declare_params(self, IbrAgentParams)
         self.core = AgentCore(p.dc_id, latency(p.command_latency, "command_latency"),
                               in_service=p.in_service, seed=p.seed)
@@ -65,6 +65,9 @@ class IbrAgentNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.params.dc_id
         self.status_pub.publish(msg)
+
+
+NODE_CLASS = IbrAgentNode
 
 
 def main(args: list[str] | None = None) -> int:

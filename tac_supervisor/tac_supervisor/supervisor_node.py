@@ -1,20 +1,72 @@
-"""`supervisor` node: thin adapter; parameters in tac_ros.params.SupervisorParams."""
+"""`supervisor` node: per-PMU intake, alignment into frames with a wait deadline, repair of
+dropped / late / NaN samples, quality flags, /diagnostics. Logic: tac.repair.Supervisor."""
 
 from __future__ import annotations
 
+import math
 import sys
 
 from rclpy.node import Node
 
+from tac.grid import load_case
+from tac.pmu import PmuSample as CoreSample
+from tac.repair import Supervisor, SupervisorConfig
+from tac.runtime.plant import fleet_configs
+from tac_msgs.msg import PmuFrame, PmuSample
+from tac_ros import qos, topics
+from tac_ros.convert import now_s, to_seconds, to_stamp
+from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import SupervisorParams
 
 
 class SupervisorNode(Node):
-    def __init__(self, **kwargs) -> None:
-        super().__init__("supervisor", **kwargs)
-        self.params = declare_params(self, SupervisorParams)
-        self.get_logger().info(f"supervisor up: {self.params.model_dump()}")
+    def __init__(self, node_name: str = "supervisor", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        p = self.params = declare_params(self, SupervisorParams)
+        case = load_case(p.case)
+        pmus = fleet_configs(case, p.pmu_config)
+        self.sup = Supervisor(SupervisorConfig.for_pmus(
+            pmus, fps=pmus[0].fps, lag=p.lag_time_s, method=p.repair_method))
+        self.diag = Diagnostics(self)
+        self.frame_pub = self.create_publisher(PmuFrame, topics.FRAMES, qos.RELIABLE)
+        for c in pmus:
+            self.create_subscription(PmuSample, topics.pmu(c.pmu_id), self._on_sample, qos.PMU)
+        self.create_timer(p.poll_period_s, self._poll)
+        self.create_timer(p.diagnostics_period_s, self._diagnostics)
+        self.get_logger().info(f"supervisor up: {len(pmus)} PMUs, {len(self.sup.channels)} "
+                               f"channels at {pmus[0].fps} fps, {p.model_dump()}")
+
+    def _on_sample(self, msg: PmuSample) -> None:
+        topic = topics.pmu(msg.header.frame_id)
+        if len(msg.flow_ids) != len(msg.flow_mw):
+            return self.diag.dropped_message(
+                topic, f"{len(msg.flow_mw)} flows for {len(msg.flow_ids)} flow ids")
+        stamp = to_seconds(msg.header.stamp)
+        if not math.isfinite(stamp):
+            return self.diag.dropped_message(topic, "non-finite stamp")
+        s = CoreSample(pmu_id=msg.header.frame_id, seq=msg.seq, bus=msg.bus, stamp=stamp,
+                       frequency=msg.frequency_hz, rocof=msg.rocof_hz_s, vm=msg.voltage_pu,
+                       va=msg.voltage_angle_rad, flow_ids=tuple(msg.flow_ids),
+                       flows=list(msg.flow_mw), stat=msg.stat)
+        verdict = self.sup.push(s, now=now_s(self))
+        if verdict in ("unknown", "malformed"):
+            self.diag.dropped_message(topic, self.sup.last_reject or verdict)
+
+    def _poll(self) -> None:
+        for f in self.sup.poll(now_s(self)):
+            m = PmuFrame(frame_index=f.index, channel_names=list(f.channels),
+                         values=[float(v) for v in f.values],
+                         quality=[int(q) for q in f.quality], repair_count=f.repair_count,
+                         worst_latency_s=0.0 if math.isnan(f.worst_latency) else f.worst_latency)
+            m.header.stamp, m.header.frame_id = to_stamp(f.time), "supervisor"
+            self.frame_pub.publish(m)
+
+    def _diagnostics(self) -> None:
+        self.diag.ok("supervisor", self.sup.diagnostics())
+
+
+NODE_CLASS = SupervisorNode
 
 
 def main(args: list[str] | None = None) -> int:

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -46,17 +47,23 @@ def test_executable_starts_is_seen_and_stops(ros, repo, package, executable):
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
              "-r", f"__node:=probe_{executable}"),
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     try:
         observer = ros.node("observer")
+        up = ros.spin_until(lambda: any(f"{executable} up" in ln for ln in lines), timeout=90.0)
+        assert up, f"{executable} did not log that it is up: {''.join(lines)[-2000:]}"
         seen = ros.spin_until(
             lambda: f"probe_{executable}" in observer.get_node_names(), timeout=30.0)
         assert seen, f"{executable} never appeared on the graph"
     finally:
         time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
+        reader.join(timeout=10)
+    out = "".join(lines)
     assert proc.returncode == 0, out
-    assert f"{executable} up" in out
     assert "Traceback" not in out
 
 

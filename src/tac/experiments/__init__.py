@@ -1,0 +1,1 @@
+"""Scripted experiments (closed-loop runs, delay sweeps, paper tables) and their reports."""

@@ -1,0 +1,107 @@
+"""In-memory view of a dataset for learning: one row per event, one column per combination.
+
+`EventTable` keeps y0 = [y01, y02] per event (never repeated per combination), the union of the
+combinations seen (normally all 2^n_c) and the matrix S[event, combination] with a mask of valid
+samples. Splits, scaling and metrics all work on events, so all combinations of an event stay
+together by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tac.data.dataset import Dataset, DatasetMeta
+from tac.errors import ArtifactError
+
+
+def combo_codes(combos: np.ndarray) -> np.ndarray:
+    """Integer code of each 0/1 row (bit l = DC l); [K, n_c] -> [K] int64."""
+    combos = np.asarray(combos, dtype=np.int64)
+    return (combos << np.arange(combos.shape[1], dtype=np.int64)).sum(axis=1)
+
+
+def all_combos(n_c: int) -> np.ndarray:
+    """All 2^n_c combinations as uint8 [2^n_c, n_c]; row k is the binary code k (bit l = DC l)."""
+    k = np.arange(2**n_c, dtype=np.int64)
+    return ((k[:, None] >> np.arange(n_c, dtype=np.int64)) & 1).astype(np.uint8)
+
+
+@dataclass
+class EventTable:
+    """Events x combinations. `S[e, k]` is NaN where `mask[e, k]` is False."""
+
+    meta: DatasetMeta
+    event_ids: list[str]
+    y0: np.ndarray  # [E, F] raw features (y01 then y02)
+    combos: np.ndarray  # [K, n_c] uint8, union of the combinations of all events
+    S: np.ndarray  # [E, K]
+    mask: np.ndarray  # [E, K] bool
+    faults: list[str]  # [E] fault bus (as text)
+    ocs: list[str]  # [E] operating-condition name
+    info: list[dict[str, Any]] = field(default_factory=list)  # [E] {"oc": ..., "fault": ...}
+
+    @property
+    def n_events(self) -> int:
+        return len(self.event_ids)
+
+    @property
+    def feature_names(self) -> list[str]:
+        return self.meta.feature_names
+
+    def subset(self, idx: np.ndarray | list[int]) -> EventTable:
+        idx = np.asarray(idx, dtype=np.int64)
+        return EventTable(
+            meta=self.meta,
+            event_ids=[self.event_ids[i] for i in idx],
+            y0=self.y0[idx],
+            combos=self.combos,
+            S=self.S[idx],
+            mask=self.mask[idx],
+            faults=[self.faults[i] for i in idx],
+            ocs=[self.ocs[i] for i in idx],
+            info=[self.info[i] for i in idx] if self.info else [],
+        )
+
+    def combo_index(self, combo: np.ndarray) -> int:
+        """Column of a given 0/1 combination; -1 if absent."""
+        code = int(combo_codes(np.asarray(combo)[None])[0])
+        hits = np.nonzero(combo_codes(self.combos) == code)[0]
+        return int(hits[0]) if hits.size else -1
+
+    @classmethod
+    def from_dataset(cls, ds: Dataset | str | Path, min_ok: int = 2) -> EventTable:
+        """Read every event; events with fewer than `min_ok` valid combinations are dropped."""
+        if not isinstance(ds, Dataset):
+            ds = Dataset.open(ds)
+        meta = ds.meta
+        n_c = len(meta.dc_ids)
+        events = [ev for ev in ds.events() if int(ev.ok.sum()) >= min_ok]
+        if not events:
+            raise ArtifactError(f"{ds.root}: no event with at least {min_ok} valid combinations")
+        codes = np.unique(np.concatenate([combo_codes(ev.combos) for ev in events]))
+        combos = ((codes[:, None] >> np.arange(n_c)) & 1).astype(np.uint8)
+        col = {int(c): i for i, c in enumerate(codes)}
+        E, K = len(events), len(codes)
+        S = np.full((E, K), np.nan)
+        mask = np.zeros((E, K), bool)
+        for e, ev in enumerate(events):
+            cols = np.array([col[int(c)] for c in combo_codes(ev.combos)])
+            good = ev.ok & np.isfinite(ev.S) & (ev.S > 0)
+            S[e, cols[good]] = ev.S[good]
+            mask[e, cols[good]] = True
+        y0 = np.stack([np.concatenate([ev.y01, ev.y02]).astype(float) for ev in events])
+        return cls(
+            meta=meta,
+            event_ids=[ev.event_id for ev in events],
+            y0=y0,
+            combos=combos,
+            S=S,
+            mask=mask,
+            faults=[str(ev.fault.get("bus", "")) for ev in events],
+            ocs=[str(ev.oc.get("name", "")) for ev in events],
+            info=[{"oc": ev.oc, "fault": ev.fault} for ev in events],
+        )

@@ -1,0 +1,166 @@
+"""The plant as the grid-sim node runs it (ROS-free): an engine stepped on a fixed grid, PMU
+streams with their impairments and transport delay, fault events, and the run's Total Action.
+
+    plant = PlantRunner(case, engine, fleet_cfgs, step_s=1/120)
+    plant.schedule_fault(Fault(bus=8, t_fault=2.0, t_clear=2.05))
+    while plant.t < horizon:
+        out = plant.step()          # out.events (applied / cleared), out.samples (arrived now)
+        plant.set_q("dc7", 1.0)     # when an agent's status says so
+    plant.result()                  # t, speeds, E(t), S from clearing, q timeline
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from tac.energy import oscillation_energy, total_action
+from tac.errors import ConfigError
+from tac.grid.engine import CLEAR_EPS
+from tac.grid.fault import Fault
+from tac.latency import parse_config
+from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
+
+APPLIED, CLEARED = 0, 1
+
+
+@dataclass
+class PlantEvent:
+    event_id: int
+    kind: int  # APPLIED / CLEARED
+    bus: int
+    t: float
+    fault: Fault
+
+
+@dataclass
+class StepOutput:
+    t: float
+    events: list[PlantEvent] = field(default_factory=list)
+    samples: list[PmuSample] = field(default_factory=list)
+
+
+def fleet_configs(case, impairments: str | Path | dict | None = None) -> list[PmuConfig]:
+    """PmuConfig per PMU of the case; `impairments` = a PmuFleetConfig YAML/dict whose `pmus`
+    entries (by pmu_id) override the `defaults` (the case's placement is always used)."""
+    data: dict = {}
+    source = "pmu impairments"
+    if isinstance(impairments, str | Path) and str(impairments):
+        source = str(impairments)
+        try:
+            data = yaml.safe_load(Path(impairments).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ConfigError(f"{impairments}: cannot read PMU config: {exc}") from exc
+    elif isinstance(impairments, dict):
+        data = impairments
+    cfg = parse_config(PmuFleetConfig, data, source=source)
+    per = {p.get("pmu_id"): p for p in cfg.pmus}
+    unknown = sorted(set(per) - {p.id for p in case.pmus})
+    if unknown:
+        raise ConfigError(f"{source}: pmus {unknown} are not PMUs of case {case.case_id!r}")
+    placed = [
+        {**per.get(p.id, {}), "pmu_id": p.id, "bus": p.bus, "flows": list(p.lines)}
+        for p in case.pmus
+    ]
+    return PmuFleetConfig(seed=cfg.seed, defaults=cfg.defaults, pmus=placed).build(source)
+
+
+class PlantRunner:
+    def __init__(self, case, engine, pmus: list[PmuConfig], step_s: float) -> None:
+        if step_s <= 0:
+            raise ConfigError(f"step_s must be > 0, got {step_s}")
+        self.case, self.engine, self.step_s = case, engine, step_s
+        self.fleet = PmuFleet(pmus, t0=engine.t)
+        self._buses = sorted({c.bus for c in pmus})
+        self._last_f: dict[int, tuple[float, float]] = {}
+        self._faults: list[tuple[int, Fault]] = []  # scheduled, not yet cleared
+        self._announced: set[tuple[int, int]] = set()
+        self._ids = itertools.count(1)
+        self.q_log: list[tuple[float, str, float]] = []
+        self.events: list[PlantEvent] = []
+        self._truth: dict[str, PmuTruth] = {}
+        self._update_truth()
+
+    @property
+    def t(self) -> float:
+        return self.engine.t
+
+    # -- commands ----------------------------------------------------------------------------
+    def schedule_fault(self, fault: Fault) -> int:
+        """Table `fault` (its times must lie ahead); returns its event id."""
+        if self._faults:
+            raise ConfigError(f"a fault (bus {self._faults[0][1].bus}) is already scheduled or on")
+        self.engine.schedule_fault(fault)  # exact times: the engine lands on its switch times
+        eid = next(self._ids)
+        self._faults.append((eid, fault))
+        return eid
+
+    def set_q(self, dc_id: str, q: float) -> bool:
+        """Apply q to a DC now; False if unchanged."""
+        if self.engine.q().get(dc_id) == q:
+            return False
+        self.engine.set_q(dc_id, q)
+        self.q_log.append((self.t, dc_id, float(q)))
+        return True
+
+    # -- stepping ----------------------------------------------------------------------------
+    def _update_truth(self) -> None:
+        m = self.engine.measure()
+        rocof = {}
+        for b in self._buses:
+            f = m.bus_freq_hz[b]
+            t_prev, f_prev = self._last_f.get(b, (m.t, f))
+            rocof[b] = (f - f_prev) / (m.t - t_prev) if m.t > t_prev else 0.0
+            self._last_f[b] = (m.t, f)
+        for pid, stream in self.fleet.streams.items():
+            c = stream.cfg
+            flows = [m.line_p_mw.get(fl, np.nan) for fl in c.flows]
+            self._truth[pid] = PmuTruth(
+                m.bus_freq_hz[c.bus], rocof[c.bus], m.bus_vm[c.bus], m.bus_va[c.bus], flows
+            )
+
+    def step(self) -> StepOutput:
+        t_next = round(self.t / self.step_s + 1) * self.step_s
+        clearing = [f for _, f in self._faults if self.t < f.t_clear <= t_next + 1e-9]
+        if clearing:
+            # the clearing instant is measured just before the breaker opens, exactly as the
+            # data set's y02 (tac.grid.engine.total_action_batch), on the same integration steps
+            t_c = clearing[0].t_clear
+            self.engine.advance_to(t_c - CLEAR_EPS)
+            self._update_truth()
+            self.fleet.step(t_c, self._truth)
+        self.engine.advance_to(t_next)
+        self._update_truth()
+        out = StepOutput(self.t)
+        for eid, f in list(self._faults):
+            for kind, tk in ((APPLIED, f.t_fault), (CLEARED, f.t_clear)):
+                if self.t >= tk - 1e-9 and (eid, kind) not in self._announced:
+                    self._announced.add((eid, kind))
+                    ev = PlantEvent(eid, kind, f.bus, tk, f)
+                    out.events.append(ev)
+                    self.events.append(ev)
+            if (eid, CLEARED) in self._announced:
+                self._faults.remove((eid, f))
+        self.fleet.step(self.t, self._truth)
+        out.samples = self.fleet.deliver(self.t)
+        return out
+
+    # -- results -----------------------------------------------------------------------------
+    def result(self, t0: float | None = None) -> dict:
+        """Speeds, E(t) and the Total Action from the last clearing (or `t0`) to now."""
+        t, w = self.engine.speed_trace()
+        E = oscillation_energy(w, self.engine.machine_H)
+        cleared = [e.t for e in self.events if e.kind == CLEARED]
+        t0 = t0 if t0 is not None else (cleared[-1] if cleared else float(t[0]))
+        return {
+            "t": t,
+            "E": E,
+            "S": float(total_action(t, E, t0=t0)),
+            "t0": t0,
+            "q_log": list(self.q_log),
+            "events": [(e.event_id, e.kind, e.bus, e.t) for e in self.events],
+        }

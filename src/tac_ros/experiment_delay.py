@@ -1,0 +1,170 @@
+"""`tac experiment delay`: sweep the total delay tau_b of the closed loop (issue 6, paper Sec. on
+delays): for each delay the whole graph runs on one fault; the report compares the Total Action
+with no DC and the fixed set, with E(t)/E(t0) plots, and checks run-to-run reproducibility."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from tac.latency import parse_config
+from tac_ros.workspace import repo_root
+
+
+class DelayCase(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str
+    command_latency: str
+
+
+class DelayExperiment(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    case: str = "kundur"
+    graph: str = "config/graph/kundur.yaml"
+    model: str = ""
+    fault_bus: int = 0
+    horizon_s: float = Field(10.0, gt=0)
+    real_time_factor: float = Field(1.0, ge=0)
+    repeats: int = Field(1, ge=1)
+    timeout_s: float = Field(900.0, gt=0)
+    delays: list[DelayCase] = Field(min_length=1)
+
+
+def run(args: argparse.Namespace) -> int:
+    import yaml
+
+    from tac.experiments.compare import counterfactuals
+    from tac.grid import Fault, load_case
+    from tac_ros.demo import run_closed_loop
+    from tac_ros.graph import load_graph
+    from tac_ros.params import latency
+
+    root = repo_root()
+    cfg_path = Path(args.config)
+    exp = parse_config(DelayExperiment, yaml.safe_load(cfg_path.read_text()), str(cfg_path))
+    for d in exp.delays:
+        latency(d.command_latency, f"{cfg_path}: delays[{d.name}].command_latency")
+    graph = root / exp.graph
+    spec = load_graph(graph)
+    case = load_case(exp.case)
+    fault_bus = exp.fault_bus or case.fault_buses[0]
+    out = Path(args.out or root / "reports" / "delay" / case.case_id)
+    out.mkdir(parents=True, exist_ok=True)
+    extra_model = {"coordinator": {"model": str((root / exp.model).resolve())}} if exp.model else {}
+    rows, traces = [], {}
+    for rep in range(exp.repeats):
+        for d in exp.delays:
+            print(f"[{rep + 1}/{exp.repeats}] delay {d.name}: running the graph ...", flush=True)
+            extra = {"ibr_agent": {"command_latency": d.command_latency}, **extra_model}
+            r = run_closed_loop(spec, graph, case, out / "runs" / f"{_slug(d.name)}-{rep}",
+                                fault_bus, exp.horizon_s, exp.real_time_factor, exp.timeout_s,
+                                extra=extra)
+            dec = r["decision"]
+            q_log = r["summary"]["q_log"]
+            rows.append({"delay": d.name, "rep": rep, "S": r["summary"]["S"],
+                         "q": [int(v) for v in dec.q] if dec else None,
+                         "applied_at": min((t for t, _, _ in q_log), default=None)})
+            traces.setdefault(d.name, (r["t"], r["E"], r["summary"]["t0"]))
+            print(f"    S={rows[-1]['S']:.5g} q={rows[-1]['q']} applied at "
+                  f"{rows[-1]['applied_at']}", flush=True)
+    fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
+    chosen = next((r["q"] for r in rows if r["q"]), [0] * len(case.dc_ids))
+    ref = counterfactuals(case, None, fault, chosen, case.spec.t_clear, exp.horizon_s)
+    S_none, S_fixed = ref[0].S, ref[1].S
+    _plot(out / "delay_energy.png", traces, ref[:2], case.case_id, fault_bus)
+    _bars(out / "delay_ta.png", rows, S_none, S_fixed)
+    spread = _reproducibility(rows)
+    _write(out / "README.md", exp, cfg_path, case, fault_bus, rows, S_none, S_fixed, spread)
+    worst = max(spread.values()) if spread else float("nan")
+    print(f"wrote {out / 'README.md'}")
+    print(f"delay runs={len(rows)} S_nodc={S_none:.5g} S_fixed={S_fixed:.5g} "
+          f"max_repeat_spread_pct={worst:.3f}")
+    return 0
+
+
+def _slug(s: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in s).strip("_")
+
+
+def _reproducibility(rows) -> dict[str, float]:
+    by: dict[str, list[float]] = {}
+    for r in rows:
+        by.setdefault(r["delay"], []).append(r["S"])
+    return {k: 100 * (max(v) - min(v)) / min(v) for k, v in by.items() if len(v) > 1}
+
+
+def _plot(path, traces, refs, case_id, bus):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from tac.experiments.report import _normalised
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    for s in refs:
+        tt, ee = _normalised(np.asarray(s.t), np.asarray(s.E), float(s.t[0]))
+        ax.plot(tt, ee, lw=2.2, alpha=0.6, label=f"{s.name} S={s.S:.4g}")
+    for name, (t, E, t0) in traces.items():
+        tt, ee = _normalised(np.asarray(t), np.asarray(E), t0)
+        ax.plot(tt, ee, lw=1.0, label=f"DIC, delay {name}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("E(t) / E(t0)")
+    ax.set_title(f"{case_id}: fault at bus {bus}, DIC under delay")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _bars(path, rows, S_none, S_fixed):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(r["delay"] for r in rows))
+    S = [np.mean([r["S"] for r in rows if r["delay"] == n]) for n in names]
+    fig, ax = plt.subplots(figsize=(7, 3.8), dpi=110)
+    ax.bar(names, S, color="tab:green", label="DIC (closed loop)")
+    ax.axhline(S_none, color="tab:red", ls="--", label=f"no DC {S_none:.4g}")
+    ax.axhline(S_fixed, color="tab:blue", ls=":", label=f"fixed set {S_fixed:.4g}")
+    ax.set_ylabel("Total Action")
+    ax.set_xlabel("total delay tau_b")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _write(path, exp, cfg_path, case, bus, rows, S_none, S_fixed, spread):
+    lines = [f"# Delay robustness — {case.case_id}, fault at bus {bus}", "",
+             f"Command: `tac experiment delay --config {cfg_path}` "
+             f"(horizon {exp.horizon_s} s, real-time factor {exp.real_time_factor}, "
+             f"{exp.repeats} repeat(s)). The delay is the agents' injected command latency in "
+             "sim time, on top of the supervisor's lag time and the graph's own latency.", "",
+             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set |",
+             "|---|---:|---|---:|---:|---:|---:|"]
+    for r in rows:
+        q = "".join(map(str, r["q"])) if r["q"] else "-"
+        at = f"{r['applied_at']:.3f}" if r["applied_at"] is not None else "never"
+        lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {at} | {r['S']:.5g} | "
+                     f"{100 * (1 - r['S'] / S_none):.1f} % | {100 * (1 - r['S'] / S_fixed):.1f} % |")
+    lines += ["", f"No DC: S = {S_none:.5g}; fixed set ({', '.join(case.spec.fixed_set) or 'none'}"
+              f"), always on: S = {S_fixed:.5g}.", ""]
+    if spread:
+        lines.append("Repeat spread (max-min)/min of S per delay: " +
+                     ", ".join(f"{k}: {v:.3f} %" for k, v in spread.items()) + ".")
+    lines += ["", "![TA per delay](delay_ta.png)", "", "![E(t)/E(t0)](delay_energy.png)", ""]
+    Path(path).write_text("\n".join(lines))
+
+
+def register(cli) -> None:
+    p = cli.command("experiment", "delay", help="Sweep the closed loop's total delay.", func=run)
+    p.add_argument("--config", default="config/experiments/delay.yaml")
+    p.add_argument("--out", help="report folder (default reports/delay/<case>)")
