@@ -70,7 +70,7 @@ def test_online_y0_matches_the_data_set_definition(kundur):
             (cap.fault_applied if ev.kind == APPLIED else cap.fault_cleared)(ev.t)
         for s in out.samples:
             frames[round(s.stamp, 6)].update({f"f[{s.bus}]": s.frequency,
-                                              **{f"p[{k}]": v for k, v in zip(s.flow_ids, s.flows)}})
+                                              **{f"p[{k}]": v for k, v in zip(s.flow_ids, s.flows, strict=True)}})
         for t in sorted(frames):
             got = got or cap.add_frame(t, frames.pop(t))
     assert got is not None
