@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +28,7 @@ def _frames_for(y0, tie, gens, ref):
     return names, pre, post
 
 
-def bench(case_name: str, events: int, timeout: float) -> dict:
+def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -41,7 +42,7 @@ def bench(case_name: str, events: int, timeout: float) -> dict:
 
     root = repo_root()
     case = load_case(case_name)
-    model_dir = root / "models" / case.case_id / "default"
+    model_dir = Path(model_path) if model_path else root / "models" / case.case_id / "default"
     model = load_model(model_dir, case_hash=case.hash)
     tie, gens = parse_feature_names(model.feature_names)
     data_dir = root / "data" / case.case_id
@@ -52,7 +53,8 @@ def bench(case_name: str, events: int, timeout: float) -> dict:
     if not evs:
         raise ArtifactError(f"{data_dir}: need a data set for realistic y0 (tac data generate)")
     wall = ["-p", "use_sim_time:=false"]
-    procs = [NodeProcess("tac_coordinator", "coordinator", wall + ["-p", f"case:={case_name}"])]
+    procs = [NodeProcess("tac_coordinator", "coordinator", wall + [
+        "-p", f"case:={case_name}", "-p", f"model:={model_dir.resolve()}"])]
     procs += [NodeProcess("tac_ibr_agents", "ibr_agent", wall + ["-p", f"dc_id:={d}",
                           "-p", "heartbeat_period_s:=0.05"], name=f"bench_agent_{d}")
               for d in model.dc_ids]
@@ -138,7 +140,7 @@ def plant_rtf(case_name: str, horizon: float, fault_bus: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    r = bench(args.case, args.events, args.timeout)
+    r = bench(args.case, args.events, args.timeout, args.model)
     print(f"fault-clear -> all {r['n_dc']} agents applied over {r['completed']}/{r['events']} "
           f"events: p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, max {r['max_ms']:.2f} ms")
     p = plant_rtf(args.plant_case or args.case, args.horizon, 0)
@@ -153,6 +155,7 @@ def register(cli) -> None:
                     func=run)
     p.add_argument("--case", default="kundur")
     p.add_argument("--events", type=int, default=100)
+    p.add_argument("--model", default="", help="surrogate folder (default models/<case>/default)")
     p.add_argument("--plant-case", default="", help="case for the plant RTF (default --case)")
     p.add_argument("--horizon", type=float, default=10.0, help="simulated s for the plant RTF")
     p.add_argument("--timeout", type=float, default=60.0)
