@@ -1,20 +1,140 @@
-"""`coordinator` node: thin adapter; parameters in tac_ros.params.CoordinatorParams."""
+"""`coordinator` node: on the protection signal (fault cleared) it forms y0 from the supervisor's
+frames, runs the surrogate over every admissible combination (tac.coordinate) and switches each DC.
+Out-of-service or silent DCs are forced off and left out of the search."""
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
+import numpy as np
 from rclpy.node import Node
 
+from tac.coordinate import Coordinator
+from tac.errors import ConfigError
+from tac.grid import load_case
+from tac.learn import all_combos, load_model
+from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
+from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
+from tac_ros import qos, topics
+from tac_ros.convert import now_s, to_seconds
+from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
-from tac_ros.params import CoordinatorParams
+from tac_ros.params import CoordinatorParams, latency
+from tac_ros.workspace import repo_root
+
+
+def default_model_path(case_id: str) -> Path:
+    return repo_root() / "models" / case_id / "default"
 
 
 class CoordinatorNode(Node):
-    def __init__(self, **kwargs) -> None:
-        super().__init__("coordinator", **kwargs)
-        self.params = declare_params(self, CoordinatorParams)
-        self.get_logger().info(f"coordinator up: {self.params.model_dump()}")
+    def __init__(self, node_name: str = "coordinator", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        p = self.params = declare_params(self, CoordinatorParams)
+        case = load_case(p.case)
+        path = Path(p.model) if p.model else default_model_path(case.case_id)
+        self.model = load_model(path, case_hash=case.hash)
+        self.coord = Coordinator(self.model, method=p.search, threads=1)  # one thread: no jitter
+        tie, gens = parse_feature_names(self.model.feature_names)
+        self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s)
+        self.roster = DcRoster(self.model.dc_ids, p.heartbeat_timeout_s)
+        self.compute_latency = latency(p.compute_latency, "compute_latency")
+        self.rng = np.random.default_rng(0)
+        self.diag = Diagnostics(self)
+        self.decision_id = 0
+        self.event_id = 0
+        self.last_decision: CoordinationDecision | None = None
+        self.decision_pub = self.create_publisher(CoordinationDecision, topics.DECISION, qos.LATCHED)
+        self.cmd_pubs = {d: self.create_publisher(SwitchCommand, topics.q_cmd(d), qos.RELIABLE)
+                         for d in self.model.dc_ids}
+        self.create_subscription(PmuFrame, topics.FRAMES, self._on_frame, qos.RELIABLE)
+        self.create_subscription(FaultEvent, topics.EVENTS, self._on_event, qos.RELIABLE)
+        for d in self.model.dc_ids:
+            self.create_subscription(DcStatus, topics.dc_status(d), self._on_status, qos.RELIABLE)
+        self._pending: list = []
+        self.get_logger().info(
+            f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
+            f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}")
+
+    # -- inputs ------------------------------------------------------------------------------
+    def _on_status(self, msg: DcStatus) -> None:
+        if not self.roster.heard(msg.dc_id, now_s(self), bool(msg.in_service), msg.applied_q,
+                                 msg.decision_id):
+            self.diag.dropped_message(topics.dc_status(msg.dc_id), f"unknown dc_id {msg.dc_id!r}")
+
+    def _on_event(self, msg: FaultEvent) -> None:
+        if msg.kind == FaultEvent.KIND_APPLIED:
+            self.event_id = msg.event_id
+            self.capture.fault_applied(msg.fault_time_s)
+            self.get_logger().info(f"fault {msg.event_id} applied at bus {msg.bus}, "
+                                   f"t={msg.fault_time_s:.3f}s; steady-state p_tl frozen")
+        elif msg.kind == FaultEvent.KIND_CLEARED:
+            if self.capture.t_fault is None:  # joined mid-event: no pre-fault window
+                return self.diag.dropped_message(topics.EVENTS, "clearing without a fault applied")
+            self.capture.fault_cleared(msg.clear_time_s)
+        else:
+            self.diag.dropped_message(topics.EVENTS, f"unknown FaultEvent kind {msg.kind}")
+
+    def _on_frame(self, msg: PmuFrame) -> None:
+        if len(msg.values) != len(msg.channel_names):
+            return self.diag.dropped_message(
+                topics.FRAMES, f"{len(msg.values)} values for {len(msg.channel_names)} channels")
+        got = self.capture.add_frame(to_seconds(msg.header.stamp),
+                                     dict(zip(msg.channel_names, msg.values, strict=True)))
+        if got is not None:
+            self._decide(got)
+
+    # -- the decision ------------------------------------------------------------------------
+    def _decide(self, cap: CapturedY0) -> None:
+        now = now_s(self)
+        mask = self.roster.available(now)
+        try:
+            d = self.coord.decide(cap.y0, mask)
+        except ConfigError as exc:
+            self.diag.dropped_message(topics.FRAMES, f"decision impossible: {exc}")
+            return
+        self.decision_id += 1
+        msg = CoordinationDecision(
+            decision_id=self.decision_id, event_id=self.event_id, dc_ids=list(d.dc_ids),
+            q=[float(v) for v in d.q], ta_chosen=d.S_hat_chosen, ta_all_off=d.S_hat_all_off,
+            excluded_dc_ids=list(d.excluded), inference_time_s=d.inference_ms * 1e-3,
+            model_id=d.model_id)
+        if d.S_hat_all is not None:
+            ok = np.isfinite(d.S_hat_all)
+            msg.ta_candidates = [float(v) for v in d.S_hat_all[ok]]
+            msg.candidates = [int(v) for v in all_combos(self.model.n_c)[ok].reshape(-1)]
+        msg.header.frame_id = "coordinator"
+        self.get_logger().info(
+            f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
+            f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms")
+        delay = self.compute_latency.draw(self.rng)
+        if delay is None:
+            self.get_logger().warning(f"decision {self.decision_id} lost (injected loss)")
+            return
+        if delay <= 0:
+            self._send(msg)
+        else:  # injected compute latency, in sim time
+            timer = None
+
+            def fire():
+                self._send(msg)
+                self.destroy_timer(timer)
+            timer = self.create_timer(delay, fire)
+        self.capture.rearm()
+
+    def _send(self, msg: CoordinationDecision) -> None:
+        stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = stamp
+        self.decision_pub.publish(msg)
+        self.last_decision = msg
+        for dc, q in zip(msg.dc_ids, msg.q, strict=True):
+            cmd = SwitchCommand(decision_id=msg.decision_id, dc_id=dc, q=q)
+            cmd.header.stamp, cmd.header.frame_id = stamp, "coordinator"
+            self.cmd_pubs[dc].publish(cmd)
+
+
+NODE_CLASS = CoordinatorNode
 
 
 def main(args: list[str] | None = None) -> int:

@@ -130,7 +130,7 @@ class Coordinator:
         return f
 
     def to_S(self, t):
-        return np.exp(np.asarray(t, float) * self._sigma + self._mu)
+        return self.model.target.to_S(t)
 
     # -- the decision ------------------------------------------------------------------------
     def decide(self, y0, in_service=None, method: str | None = None) -> Decision:

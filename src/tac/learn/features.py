@@ -38,27 +38,45 @@ class Scaler:
 
 @dataclass
 class TargetScaler:
-    """The model predicts t = (log S - mu) / sigma; fitted on the valid training samples."""
+    """The model predicts t = (log S - mu) / sigma; fitted on the valid training samples.
+
+    `to_S` clips t to [lo, hi] = the training range of t widened by `margin` (in sigma units), so a
+    wildly extrapolated prediction reports a bounded S instead of overflowing; the decision's
+    argmin is taken on the unclipped t.
+    """
 
     mu: float
     sigma: float
+    lo: float = -np.inf
+    hi: float = np.inf
 
     @classmethod
-    def fit(cls, S: np.ndarray, mask: np.ndarray) -> TargetScaler:
+    def fit(cls, S: np.ndarray, mask: np.ndarray, margin: float = 3.0) -> TargetScaler:
         logs = np.log(S[mask])
         sigma = float(logs.std())
-        return cls(mu=float(logs.mean()), sigma=sigma if sigma > 1e-12 else 1.0)
+        sigma = sigma if sigma > 1e-12 else 1.0
+        mu = float(logs.mean())
+        t = (logs - mu) / sigma
+        return cls(mu=mu, sigma=sigma, lo=float(t.min() - margin), hi=float(t.max() + margin))
 
     def to_t(self, S: np.ndarray) -> np.ndarray:
         with np.errstate(invalid="ignore", divide="ignore"):
             return (np.log(S) - self.mu) / self.sigma
 
     def to_S(self, t: np.ndarray) -> np.ndarray:
-        return np.exp(np.asarray(t, float) * self.sigma + self.mu)
+        return np.exp(np.clip(np.asarray(t, float), self.lo, self.hi) * self.sigma + self.mu)
 
     def to_dict(self) -> dict:
-        return {"mu": self.mu, "sigma": self.sigma}
+        d = {"mu": self.mu, "sigma": self.sigma}
+        if np.isfinite(self.lo) and np.isfinite(self.hi):
+            d.update(lo=self.lo, hi=self.hi)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> TargetScaler:
-        return cls(mu=float(d["mu"]), sigma=float(d["sigma"]))
+        return cls(
+            mu=float(d["mu"]),
+            sigma=float(d["sigma"]),
+            lo=float(d.get("lo", -np.inf)),
+            hi=float(d.get("hi", np.inf)),
+        )

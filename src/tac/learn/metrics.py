@@ -11,6 +11,8 @@ For one event with valid combinations k (true S_k, estimate S_hat_k):
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import stats
 
@@ -40,8 +42,10 @@ def event_metrics(
         return out
     cols = np.nonzero(m)[0]
     chosen, best = int(np.argmin(sh)), int(np.argmin(s))
-    rho = stats.spearmanr(sh, s).statistic
-    tau = stats.kendalltau(sh, s).statistic
+    with warnings.catch_warnings():  # a constant prediction has no defined rank correlation: 0
+        warnings.simplefilter("ignore", stats.ConstantInputWarning)
+        rho = stats.spearmanr(sh, s).statistic
+        tau = stats.kendalltau(sh, s).statistic
     out.update(
         spearman=float(rho) if np.isfinite(rho) else 0.0,
         kendall=float(tau) if np.isfinite(tau) else 0.0,

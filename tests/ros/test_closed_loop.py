@@ -1,0 +1,121 @@
+"""The whole graph in one process on Kundur (sim time, ANDES plant): fault -> protection signal ->
+decision -> commands -> agents -> q applied in the plant -> Total Action below no DC."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.andes]
+
+HORIZON = 6.0
+
+
+def _graph(ros, repo, extra):
+    from tac_ros.graph import load_graph
+    from tac_ros.inprocess import build_nodes
+
+    spec = load_graph(repo / "config" / "graph" / "kundur.yaml")
+    base = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": HORIZON, "fault_bus": 8}}
+    for k, v in extra.items():
+        base.setdefault(k, {}).update(v)
+    nodes = {n.get_name(): ros.add(n) for n in build_nodes(spec, ros.context, extra=base)}
+    return nodes
+
+
+def _run(ros, nodes, timeout=240.0):
+    sim = nodes["grid_sim"]
+    assert ros.spin_until(lambda: sim.done, timeout), f"plant stuck at t={sim.plant.t:.2f}"
+    return sim
+
+
+def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
+    from tac.grid import total_action_batch
+    from tac.grid.fault import Fault
+
+    nodes = _graph(ros_mt, repo, {})
+    sim = _run(ros_mt, nodes)
+    coord = nodes["coordinator"]
+    d = coord.last_decision
+    assert d is not None, "no decision taken on the fault-clear trigger"
+    assert d.excluded_dc_ids == []
+    applied = {dc: q for _, dc, q in sim.plant.q_log}
+    for dc, q in zip(d.dc_ids, d.q, strict=True):
+        assert applied.get(dc, 0.0) == q, f"{dc}: decided {q}, plant has {applied.get(dc, 0.0)}"
+    res = sim.plant.result()
+    no_dc = total_action_batch(sim.case, None, Fault(8, 2.0, 2.05),
+                               combos=np.zeros((1, len(d.dc_ids)), np.uint8), t_end=HORIZON)
+    assert res["S"] < float(no_dc.S[0]), (res["S"], float(no_dc.S[0]), d.q)
+
+
+def test_agent_out_of_service_is_left_out(ros_mt, repo):
+    nodes = _graph(ros_mt, repo, {})
+    agent = next(n for name, n in nodes.items() if name.startswith("ibr_agent_"))
+    sim = nodes["grid_sim"]
+    assert ros_mt.spin_until(lambda: sim.plant.t >= 1.0, 120.0)  # mid-run, before the fault
+    agent.core.set_in_service(False)
+    sim = _run(ros_mt, nodes)
+    d = nodes["coordinator"].last_decision
+    assert d is not None and agent.params.dc_id in d.excluded_dc_ids
+    k = list(d.dc_ids).index(agent.params.dc_id)
+    assert d.q[k] == 0.0
+    assert all(q == 0.0 for _, dc, q in sim.plant.q_log if dc == agent.params.dc_id)
+
+
+def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_path):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from tac_coordinator.coordinator_node import CoordinatorNode
+    from tac_ros.bag import BagPlayer, BagRecorder, read_bag
+    from tests.conftest import RosHarness
+
+    live = RosHarness(multithreaded=True)
+    try:
+        nodes = _graph(live, repo, {})
+        rec_node = live.add(rclpy.create_node("recorder", context=live.context,
+                                              parameter_overrides=[Parameter("use_sim_time",
+                                                                             value=True)]))
+        rec = BagRecorder(rec_node, tmp_path / "bag", discover_period_s=0.1)
+        _run(live, nodes)
+        live.spin_for(0.5)
+        rec.close()
+        original = nodes["coordinator"].last_decision
+    finally:
+        live.close()
+    assert original is not None
+    replay = RosHarness()
+    try:
+        lone = replay.add(CoordinatorNode(context=replay.context, parameter_overrides=[
+            Parameter("case", value="kundur"), Parameter("use_sim_time", value=True)]))
+        wanted = ("/clock", "/grid/events", "/supervisor/frames", "/ibr/")
+        msgs = [m for m in read_bag(tmp_path / "bag") if m.topic.startswith(wanted)]
+        player = BagPlayer(replay.node("player"), msgs, rate=4.0)
+        player.wait_for_subscribers(["/supervisor/frames", "/grid/events"], 10.0, replay.spin_for)
+        replay.spin_for(0.5)
+        player.play(lambda s: replay.executor.spin_once(timeout_sec=s))
+        assert replay.spin_until(lambda: lone.last_decision is not None, 10.0)
+        assert list(lone.last_decision.q) == list(original.q)
+        assert lone.last_decision.ta_chosen == pytest.approx(original.ta_chosen, rel=1e-6)
+    finally:
+        replay.close()
+
+
+def test_malformed_frame_is_dropped_with_a_diagnostic(ros):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+
+    from tac_coordinator.coordinator_node import CoordinatorNode
+    from tac_msgs.msg import PmuFrame
+
+    coord = ros.add(CoordinatorNode(context=ros.context,
+                                    parameter_overrides=[Parameter("case", value="kundur")]))
+    probe = ros.node("probe")
+    diags = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
+    pub = probe.create_publisher(PmuFrame, "/supervisor/frames", 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0)
+    pub.publish(PmuFrame(channel_names=["f[1]", "f[2]"], values=[60.0]))
+    assert ros.spin_until(lambda: any("1 values for 2 channels" in d.status[0].message
+                                      for d in diags), 5.0)
+    assert coord.last_decision is None
