@@ -4,7 +4,7 @@ nodes:
   - package: tac_grid_sim
     executable: grid_sim
     params: config/nodes/grid_sim.yaml
-    overrides: {case: kundur, fault_bus: 8}
+    overrides: {case: kundur, fault_bus: 8, wait_for_graph_s: 60.0}
   - package: tac_supervisor
     executable: supervisor
     params: config/nodes/supervisor.yaml

@@ -12,3 +12,4 @@
     fault_time_s: 2.0
     fault_duration_s: 0.05
     result_path: ""
+    wait_for_graph_s: 0.0

@@ -103,7 +103,9 @@ def run(args: argparse.Namespace) -> int:
         raise ArtifactError(f"{model_dir}: no shipped model for case {case.case_id!r}; "
                             f"train one (reports/learn/README.md has the commands)")
     out = Path(args.out or root / "runs" / "demo" / case.case_id)
-    fault_bus = args.fault_bus or case.fault_buses[0]
+    graph_fault = next((n.overrides.get("fault_bus", 0) for n in spec.nodes
+                        if n.executable == "grid_sim"), 0)
+    fault_bus = args.fault_bus or graph_fault or case.fault_buses[0]
     print(f"TAC demo: case {case.case_id}, fault at bus {fault_bus} (t={case.spec.t_fault}s, "
           f"cleared after {case.spec.t_clear - case.spec.t_fault:.3f}s), horizon {args.horizon}s,"
           f" graph {graph.relative_to(root) if graph.is_relative_to(root) else graph}")
@@ -146,7 +148,7 @@ def register(cli) -> None:
     p.add_argument("--case", default="kundur", help="case with a shipped model (default kundur)")
     p.add_argument("--graph", help="graph file (default config/graph/<case>.yaml)")
     p.add_argument("--model", help="surrogate folder (default models/<case>/default)")
-    p.add_argument("--fault-bus", type=int, default=0, help="default: the case's first fault bus")
+    p.add_argument("--fault-bus", type=int, default=0, help="default: the graph's, else the case's first")
     p.add_argument("--horizon", type=float, default=20.0, help="simulated seconds")
     p.add_argument("--real-time-factor", type=float, default=1.0,
                    help="1 = wall-clock pace (default: the graph's latencies are then real); "

@@ -30,6 +30,9 @@ class GridSimParams(NodeParams):
     fault_time_s: float = Field(2.0, ge=0, description="scheduled fault time, sim s")
     fault_duration_s: float = Field(0.05, gt=0, description="fault duration (3 cycles at 60 Hz)")
     result_path: str = Field("", description="at the horizon, write the run (E(t), S, q log) here")
+    wait_for_graph_s: float = Field(0.0, ge=0, description="before stepping, wait up to this many "
+                                    "wall s for every agent's status and a subscriber on "
+                                    "/grid/events and on each PMU topic; 0 = start at once")
 
 
 class SupervisorParams(NodeParams):

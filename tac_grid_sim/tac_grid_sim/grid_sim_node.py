@@ -54,6 +54,9 @@ class GridSimNode(Node):
             self.plant.schedule_fault(Fault(p.fault_bus, p.fault_time_s,
                                             p.fault_time_s + p.fault_duration_s))
         self.done = False
+        self.started = p.wait_for_graph_s <= 0
+        self._heard: set[str] = set()
+        self._created = time.perf_counter()
         self._wall0, self._sim0, self._steps = time.perf_counter(), self.plant.t, 0
         period = self.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
         self.timer = self.create_timer(period, self._step)
@@ -62,6 +65,7 @@ class GridSimNode(Node):
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_status(self, msg: DcStatus) -> None:
+        self._heard.add(msg.dc_id)
         if msg.dc_id not in self.case.dc_ids or msg.applied_q not in (0.0, 1.0):
             return self.diag.dropped_message(topics.dc_status(msg.dc_id),
                                              f"dc_id {msg.dc_id!r} / q {msg.applied_q!r} invalid")
@@ -87,9 +91,28 @@ class GridSimNode(Node):
     def _publish_clock(self) -> None:
         self.clock_pub.publish(Clock(clock=to_stamp(self.plant.t)))
 
+    def _graph_ready(self) -> bool:
+        agents = set(self.case.dc_ids) <= self._heard
+        peers = self.event_pub.get_subscription_count() > 0 and all(
+            p.get_subscription_count() > 0 for p in self.pmu_pubs.values())
+        if agents and peers:
+            self.get_logger().info("graph ready: all agents heard, events and PMUs subscribed")
+            return True
+        if time.perf_counter() - self._created > self.params.wait_for_graph_s:
+            self.get_logger().warning(
+                f"starting without a complete graph after {self.params.wait_for_graph_s:.0f}s "
+                f"(agents heard: {sorted(self._heard)}, peers subscribed: {peers})")
+            return True
+        return False
+
     def _step(self) -> None:
         if self.done:
             return
+        if not self.started:
+            if not self._graph_ready():
+                return
+            self.started = True
+            self._wall0 = time.perf_counter()
         try:
             out = self.plant.step()
         except SimulationError as exc:
