@@ -47,6 +47,7 @@ dcs:
     p_max_mw: 60
     why: local frequency in area 2 with a lag stage (adverse phase for some events)
 pmus: auto
+fixed_set: [dc6, dc7, dc9]   # every DC on: the conventional deployment (no coordination)
 base_oc: OC2
 operating_conditions:
   - {name: OC1,  load_scale: 1.05, wind_scale: 1.2,  description: "high demand, high wind"}

@@ -52,6 +52,7 @@ dcs:
   - {id: dc138, ibr: w138, input: diff, bus2: 118, K: 3000, Tw: 5.0, p_max_mw: 150,
      why: "gens 137/117 swing against each other in the 0.97 Hz mode, 137 leads the 0.94 Hz mode; input f(138) - f(118)"}
 pmus: auto
+fixed_set: [dc63, dc79, dc107, dc140]   # the paper's fixed set (FC)
 base_oc: OC2
 operating_conditions:
   # wind_scale 1 = 9.2 GW, about 15 % of generation; 2 = about 30 %

@@ -6,7 +6,7 @@ graph: config/graph/kundur.yaml
 fault_bus: 8
 horizon_s: 10.0
 real_time_factor: 1.0
-repeats: 1
+repeats: 2
 delays:
   - {name: "0 s", command_latency: "0.0"}
   - {name: "149 ms", command_latency: "0.149"}

@@ -105,3 +105,22 @@ def test_faults_ocs_combos():
     a, b = sample_oc(c, 7, check=False), sample_oc(c, 7, check=False)
     assert a == b and 0.7 <= a.load_scale <= 1.08
     assert OperatingCondition.from_dict(a.to_dict()) == a
+
+
+def test_fixed_set_names_dcs_and_leaves_the_hash_alone(tmp_path):
+    import yaml
+
+    from tac.errors import ConfigError
+    from tac.grid import load_case
+    from tac.grid.case import resolve_case_path
+
+    base = load_case("kundur")
+    doc = yaml.safe_load(resolve_case_path("kundur").read_text())
+    doc["fixed_set"] = ["dc7"]
+    p = tmp_path / "k.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    assert load_case(p).hash == base.hash  # a comparison scheme, not the plant
+    doc["fixed_set"] = ["dc99"]
+    p.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match="fixed_set"):
+        load_case(p)

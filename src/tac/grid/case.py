@@ -112,6 +112,7 @@ class CaseSpec(_Strict):
     ibr_q_limit: float | None = None  # IBR |Q| limit in the PF, fraction of rating (None: off)
     ibr_params: dict[str, float] = {}  # extra "REGCA1.<param>" / "REECA1.<param>" for every IBR
     init_ignore: list[str] = []  # residual names (prefixes) tolerated at t=0, e.g. "sig IEEEST"
+    fixed_set: list[str] = []  # the conventional, always-on DC set schemes are compared with
 
     @model_validator(mode="after")
     def _consistency(self) -> CaseSpec:
@@ -123,6 +124,9 @@ class CaseSpec(_Strict):
             dup = {i for i in ids if ids.count(i) > 1}
             if dup:
                 errs.append(f"{what}: duplicate ids {sorted(dup)}")
+        bad = [d for d in self.fixed_set if d not in dc_ids]
+        if bad:
+            errs.append(f"fixed_set: {bad} are not DCs of this case ({dc_ids})")
         for d in self.dcs:
             if d.ibr not in ibr_ids:
                 errs.append(f"dcs[{d.id}].ibr: {d.ibr!r} is not an IBR of this case ({ibr_ids})")
@@ -184,8 +188,10 @@ class Case:
     @cached_property
     def hash(self) -> str:
         # defaults excluded: a new optional schema field does not change existing cases' hashes
-        canon = json.dumps(self.spec.model_dump(mode="json", exclude_defaults=True), sort_keys=True,
-                           separators=(",", ":"))
+        # fixed_set names a comparison scheme, not the plant: it does not change the hash
+        canon = json.dumps(self.spec.model_dump(mode="json", exclude_defaults=True,
+                                                exclude={"fixed_set"}),
+                           sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canon.encode()).hexdigest()
 
     # -- convenient views -------------------------------------------------------------------
