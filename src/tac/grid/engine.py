@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tac.combos import all_combos  # noqa: F401  (re-exported by tac.grid)
 from tac.energy import W_S_60HZ, oscillation_energy, total_action
 from tac.errors import ConfigError, SimulationError
 from tac.grid.fault import Fault
@@ -107,12 +108,6 @@ def make_engine(name: str, case, oc: OperatingCondition | str | None = None, **k
 
 
 # ------------------------------------------------------------------------------------------------
-def all_combos(n_c: int) -> np.ndarray:
-    """All 2^n_c on/off combinations, [K, n_c] uint8; row k is the binary expansion of k (DC 0 = MSB)."""
-    k = np.arange(2**n_c)
-    return ((k[:, None] >> np.arange(n_c - 1, -1, -1)[None, :]) & 1).astype(np.uint8)
-
-
 @dataclass
 class BatchResult:
     combos: np.ndarray  # [K, n_c]

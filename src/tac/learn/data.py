@@ -14,20 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from tac.combos import all_combos, combo_codes  # noqa: F401  (re-exported)
 from tac.data.dataset import Dataset, DatasetMeta
 from tac.errors import ArtifactError
-
-
-def combo_codes(combos: np.ndarray) -> np.ndarray:
-    """Integer code of each 0/1 row (bit l = DC l); [K, n_c] -> [K] int64."""
-    combos = np.asarray(combos, dtype=np.int64)
-    return (combos << np.arange(combos.shape[1], dtype=np.int64)).sum(axis=1)
-
-
-def all_combos(n_c: int) -> np.ndarray:
-    """All 2^n_c combinations as uint8 [2^n_c, n_c]; row k is the binary code k (bit l = DC l)."""
-    k = np.arange(2**n_c, dtype=np.int64)
-    return ((k[:, None] >> np.arange(n_c, dtype=np.int64)) & 1).astype(np.uint8)
 
 
 @dataclass
