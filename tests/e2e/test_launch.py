@@ -61,3 +61,12 @@ def test_launch_refuses_a_bad_graph_file(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
     assert "unknown executable 'nope'" in out.stderr
+
+
+def test_single_process_option_runs_the_same_graph(tmp_path, repo):
+    out = subprocess.run([sys.executable, "-m", "tac.cli", "launch", "--single-process",
+                          "--duration", "15", str(_graph(tmp_path, repo))],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "graph stopped (5 nodes, single process)" in out.stdout
+    assert (tmp_path / "run.json").exists(), "the plant did not reach its horizon"
