@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tac.grid import Fault, total_action_batch
+from tac.grid import Fault
 
 
 @dataclass
@@ -27,23 +27,28 @@ def fixed_set(case) -> np.ndarray:
 
 def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: float,
                     best: bool = False) -> list[SchemeResult]:
-    """S (and E(t)) of no DC, the fixed set and `chosen`, switched at `t_switch`; with
-    `best`, every combination is simulated and the best one added."""
+    """S and E(t) of no DC, the fixed set and `chosen`, switched at `t_switch`, each simulated
+    on the graph plant's stepping path (tac.runtime.plant.simulate_scheme); with `best`, every
+    combination is simulated and the best one added."""
+    from tac.grid import all_combos, make_engine
+    from tac.runtime.plant import simulate_scheme
+
     n_c = len(case.dc_ids)
     named = {"no DC": np.zeros(n_c, np.uint8), "fixed set": fixed_set(case),
              "DIC (offline re-run)": np.asarray(chosen, np.uint8)}
-    if best:
-        from tac.grid import all_combos
+    engine = make_engine("andes", case, oc)
+    cache: dict[tuple, SchemeResult] = {}
 
-        combos = all_combos(n_c)
-    else:
-        combos = np.unique(np.stack(list(named.values())), axis=0)
-    r = total_action_batch(case, oc, fault, combos=combos, t_switch=t_switch, t_end=t_end,
-                           keep_traces=True)
-    def row(q):
-        return int(np.nonzero((r.combos == q).all(axis=1))[0][0])
-    out = [SchemeResult(n, q, float(r.S[row(q)]), r.t_grid, r.E[row(q)]) for n, q in named.items()]
+    def run(name, q):
+        key = tuple(int(v) for v in q)
+        if key not in cache:
+            r = simulate_scheme(case, engine, fault, q, t_switch, t_end)
+            cache[key] = SchemeResult(name, np.asarray(q, np.uint8), r["S"], r["t"], r["E"])
+        c = cache[key]
+        return SchemeResult(name, c.q, c.S, c.t, c.E)
+
+    out = [run(n, q) for n, q in named.items()]
     if best:
-        k = int(np.nanargmin(r.S))
-        out.append(SchemeResult("best combination", r.combos[k], float(r.S[k]), r.t_grid, r.E[k]))
+        allr = [run("best combination", q) for q in all_combos(n_c)]
+        out.append(min(allr, key=lambda s: s.S))
     return out

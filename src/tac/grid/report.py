@@ -42,7 +42,8 @@ def electromechanical_modes(eng, fmin=0.1, fmax=2.0, n=8) -> list[dict]:
     for j, name in enumerate(names):
         if name.startswith("omega GENROU") or name.startswith("delta GENROU"):
             gen_of[j] = name.split()[-1]
-    syn_bus = {str(i): b for i, b in zip(eng.ss.GENROU.idx.v, eng.ss.GENROU.bus.v, strict=True)}
+    # EIG state names are "<var> <model> <1-based position>"
+    syn_bus = {str(k + 1): b for k, b in enumerate(eng.ss.GENROU.bus.v)}
     out = []
     for i in np.argsort(z):
         if not (fmin < f[i] < fmax and mu[i].imag > 0):
@@ -197,10 +198,10 @@ def write_report(case: Case, out_root: str | Path, data: str | None = None,
         md += ["", "Eigenvalues with positive real part (no DC): "
                + "; ".join(f"{p['mu'].real:.3f}{p['mu'].imag:+.3f}j (largest participation: "
                            f"`{p['state']}`)" for p in pos0),
-               "", "A real eigenvalue of exactly +1.000 tied to a single lead-lag/filter state is a "
-               "linearisation artefact of a block whose time constants are zero in the data (ANDES "
-               "writes `T x' = u - x` and EIG folds zero-T states); the time-domain runs are stable "
-               "there."]
+               "", "A real eigenvalue at exactly +1.000 tied to a single controller filter/lead-lag "
+               "state (it is also present in the unmodified ANDES data) is treated as a "
+               "linearisation artefact: the 20 s time-domain runs show no such divergence. Its root "
+               "cause was not investigated further."]
     md.append("")
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, ms in rows:

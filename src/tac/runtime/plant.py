@@ -164,3 +164,22 @@ class PlantRunner:
             "q_log": list(self.q_log),
             "events": [(e.event_id, e.kind, e.bus, e.t) for e in self.events],
         }
+
+
+def simulate_scheme(case, engine, fault: Fault, q, t_switch: float, t_end: float) -> dict:
+    """One run on the plant's own stepping path (as the graph runs it, without PMUs): `fault`,
+    then `q` (in case.dc_ids order) switched at `t_switch`; returns `result()`.
+
+    Comparisons with a closed-loop run use this, so that no DC, the fixed set and the graph's
+    run differ only in what was switched and when, not in how the engine was stepped."""
+    engine.reset()
+    plant = PlantRunner(case, engine, [], engine.dt)
+    plant.schedule_fault(fault)
+    switched = False
+    while plant.t < t_end - 1e-9:
+        if not switched and plant.t >= t_switch - 1e-9:
+            for dc, v in zip(case.dc_ids, q, strict=True):
+                plant.set_q(dc, float(v))
+            switched = True
+        plant.step()
+    return plant.result()
