@@ -8,7 +8,7 @@ import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
-HORIZON = 6.0
+HORIZON = 8.0
 
 
 def _graph(ros, repo, extra):
@@ -30,8 +30,9 @@ def _run(ros, nodes, timeout=240.0):
 
 
 def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
-    from tac.grid import total_action_batch
+    from tac.grid import make_engine
     from tac.grid.fault import Fault
+    from tac.runtime.plant import simulate_scheme
 
     nodes = _graph(ros_mt, repo, {})
     sim = _run(ros_mt, nodes)
@@ -43,9 +44,10 @@ def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
     for dc, q in zip(d.dc_ids, d.q, strict=True):
         assert applied.get(dc, 0.0) == q, f"{dc}: decided {q}, plant has {applied.get(dc, 0.0)}"
     res = sim.plant.result()
-    no_dc = total_action_batch(sim.case, None, Fault(8, 2.0, 2.05),
-                               combos=np.zeros((1, len(d.dc_ids)), np.uint8), t_end=HORIZON)
-    assert res["S"] < float(no_dc.S[0]), (res["S"], float(no_dc.S[0]), d.q)
+    # the reference runs on the same stepping path as the graph's plant
+    no_dc = simulate_scheme(sim.case, make_engine("andes", sim.case), Fault(8, 2.0, 2.05),
+                            np.zeros(len(d.dc_ids)), HORIZON, HORIZON)
+    assert res["S"] < 0.95 * no_dc["S"], (res["S"], no_dc["S"], d.q, sim.plant.q_log)
 
 
 def test_agent_out_of_service_is_left_out(ros_mt, repo):
