@@ -22,9 +22,9 @@ from collections.abc import Iterator
 from typing import Any, Generic, Literal, TypeVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from tac.errors import ConfigError
+from tac.config import format_validation_error, parse_config  # noqa: F401  (re-exported)
 
 __all__ = ["Latency", "DelayQueue", "parse_config", "format_validation_error"]
 
@@ -148,31 +148,3 @@ class DelayQueue(Generic[T]):
 
     def __iter__(self) -> Iterator[tuple[float, T]]:
         return ((d, it) for d, _, it in sorted(self._heap))
-
-
-# -- config validation shared by the core's config models ----------------------------------
-
-M = TypeVar("M", bound=BaseModel)
-
-
-def format_validation_error(exc: ValidationError, source: str = "", prefix: str = "") -> str:
-    """One line per problem: ``<source>: <key.path>: <reason>``."""
-    lines = []
-    for err in exc.errors():
-        loc = ""
-        for part in ([prefix] if prefix else []) + list(err["loc"]):
-            if isinstance(part, int):
-                loc += f"[{part}]"
-            else:
-                loc += ("." if loc else "") + str(part)
-        where = f"{source}: " if source else ""
-        lines.append(f"{where}{loc or '<root>'}: {err['msg']}")
-    return "\n".join(lines)
-
-
-def parse_config(model: type[M], data: Any, source: str = "", prefix: str = "") -> M:
-    """Validate ``data`` into ``model``; a bad value raises ConfigError naming source and key."""
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source, prefix)) from None

@@ -18,8 +18,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
+from tac.config import parse_config, read_yaml
 from tac.errors import ConfigError
-from tac.latency import parse_config
 from tac_ros.launch import NodeProcess
 from tac_ros.params import PARAMS_BY_EXECUTABLE, load_params_file, validate
 from tac_ros.workspace import repo_root
@@ -47,12 +47,7 @@ def _path(p: str) -> Path:
 
 
 def load_graph(path: str | Path) -> GraphSpec:
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read graph file: {exc}") from exc
-    return parse_config(GraphSpec, doc, source=str(path))
+    return parse_config(GraphSpec, read_yaml(path, "graph file"), source=str(path))
 
 
 def _param_arg(key: str, value: Any) -> str:

@@ -10,6 +10,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from tac.config import read_yaml
 from tac.errors import ConfigError
 
 
@@ -102,10 +103,7 @@ def validate(model: type[NodeParams], values: dict[str, Any], source: str) -> No
 def load_params_file(path: str | Path, model: type[NodeParams]) -> NodeParams:
     """Validate a ros__parameters YAML (first node section, or `/**`) against `model`."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read parameters file: {exc}") from exc
+    doc = read_yaml(path, "parameters file")
     if not isinstance(doc, dict) or not doc:
         raise ConfigError(f"{path}: expected '<node>: {{ros__parameters: {{...}}}}'")
     section = next(iter(doc.values()))

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from .data import EventTable
+from .metrics import KEYS
 
 
 def _plt():
@@ -22,20 +23,7 @@ def _plt():
 
 
 def write_event_csv(path: Path, table: EventTable, rows: list[dict[str, float]]) -> None:
-    keys = [
-        "spearman",
-        "kendall",
-        "top1",
-        "regret",
-        "mape",
-        "red_vs_none",
-        "red_fixed_vs_none",
-        "red_best_vs_none",
-        "red_vs_fixed",
-        "beats_fixed",
-        "chosen_col",
-        "best_col",
-    ]
+    keys = [*KEYS, "chosen_col", "best_col"]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["event_id", "oc", "fault", "chosen", "best"] + keys)

@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from tac.errors import ConfigError
+from tac.config import read_yaml
 from tac.latency import Latency, parse_config
 
 __all__ = [
@@ -148,13 +147,4 @@ class PmuFleetConfig(BaseModel):
 
     @classmethod
     def from_yaml(cls, path: str | Path, key: str | None = None) -> list[PmuConfig]:
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{path}: cannot read PMU config: {exc}") from None
-        if key is not None:
-            if not isinstance(data, dict) or key not in data:
-                raise ConfigError(f"{path}: {key}: missing")
-            data = data[key]
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, "PMU config", key), str(path))

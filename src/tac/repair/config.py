@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from tac.errors import ConfigError
+from tac.config import read_yaml
 from tac.latency import parse_config
 from tac.pmu.config import REPORTING_RATES
 
@@ -146,16 +145,7 @@ class SupervisorConfig(BaseModel):
 
     @classmethod
     def from_yaml(cls, path: str | Path, key: str | None = None) -> SupervisorConfig:
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{path}: cannot read supervisor config: {exc}") from None
-        if key is not None:
-            if not isinstance(data, dict) or key not in data:
-                raise ConfigError(f"{path}: {key}: missing")
-            data = data[key]
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, "supervisor config", key), str(path))
 
     @classmethod
     def for_pmus(cls, pmus: list[Any], **kw: Any) -> SupervisorConfig:

@@ -16,13 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from tac.config import parse_config, read_yaml
 from tac.energy import oscillation_energy, total_action
 from tac.errors import ConfigError
 from tac.grid.engine import CLEAR_EPS
 from tac.grid.fault import Fault
-from tac.latency import parse_config
 from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
 
 APPLIED, CLEARED = 0, 1
@@ -51,10 +50,7 @@ def fleet_configs(case, impairments: str | Path | dict | None = None) -> list[Pm
     source = "pmu impairments"
     if isinstance(impairments, str | Path) and str(impairments):
         source = str(impairments)
-        try:
-            data = yaml.safe_load(Path(impairments).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{impairments}: cannot read PMU config: {exc}") from exc
+        data = read_yaml(impairments, "PMU config") or {}
     elif isinstance(impairments, dict):
         data = impairments
     cfg = parse_config(PmuFleetConfig, data, source=source)
