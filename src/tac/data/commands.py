@@ -41,6 +41,7 @@ def _generate(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         keep_traces=args.traces,
+        engine=args.engine,
     )
     rate = s["sims"] / s["wall_s"] * 3600 if s["wall_s"] else 0.0
     print(json.dumps({**s, "sims_per_hour": round(rate)}, indent=1))
@@ -84,5 +85,8 @@ def register(cli) -> None:
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     p.add_argument("--traces", action="store_true", help="store E(t) traces of every combination")
+    p.add_argument("--engine", default="andes", choices=["andes", "batch"],
+                   help="andes: one ANDES run per combination; batch: every fault x combination "
+                   "of an OC in one batched torch integration (tac.grid.batch)")
     q = cli.command("data", "info", help="summarise a dataset folder", func=_info)
     q.add_argument("root")

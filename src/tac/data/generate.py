@@ -76,6 +76,52 @@ def make_meta(case: Case, t_switch: float, t_end: float, engine: str = "andes") 
 _ENGINES: dict[tuple, object] = {}
 
 
+def run_oc_tasks(tasks: list[Task]) -> list[dict]:
+    """Worker side, batch engine: every fault of one OC in one batched integration."""
+    from tac.grid.batch.run import BatchPlant, run_events
+
+    t0 = time.time()
+    task = tasks[0]
+    try:
+        case = load_case(task.case_path)
+        oc = OperatingCondition.from_dict(task.oc)
+        plant = BatchPlant.build(case, oc)
+        results = run_events(plant, [Fault(**t.fault) for t in tasks], t_switch=task.t_switch,
+                             t_end=task.t_end, keep_traces=task.keep_traces, raise_pre=False)
+    except TacError as exc:
+        return [_failure(t, str(exc), time.time() - t0) for t in tasks]
+    wall = (time.time() - t0) / len(tasks)
+    return [
+        _failure(t, r.info["error"], wall) if "error" in r.info else _success(t, r, wall)
+        for t, r in zip(tasks, results, strict=True)
+    ]
+
+
+def _failure(task: Task, reason: str, wall_s: float) -> dict:
+    return {"event_id": task.event_id, "ok": False, "reason": reason, "task": task,
+            "wall_s": wall_s}
+
+
+def _success(task: Task, res, wall_s: float) -> dict:
+    extra = {}
+    if task.keep_traces and res.E is not None:
+        extra = {"t_grid": res.t_grid, "E": res.E}
+    ev = Event(
+        event_id=task.event_id,
+        oc={**task.oc, **{k: v for k, v in res.info.items() if k not in ("oc", "fault")}},
+        fault=task.fault,
+        y01=res.y01,
+        y02=res.y02,
+        combos=res.combos,
+        S=res.S,
+        ok=res.ok,
+        reasons=res.reasons,
+        extra=extra,
+    )
+    return {"event_id": task.event_id, "ok": True, "event": ev, "wall_s": wall_s,
+            "n_sims": len(res.S)}
+
+
 def run_task(task: Task) -> dict:
     """Worker side: simulate one event. Never raises for simulation trouble: returns a failure."""
     from tac.grid.engine import make_engine, total_action_batch
@@ -101,35 +147,8 @@ def run_task(task: Task) -> dict:
             keep_traces=task.keep_traces,
         )
     except TacError as exc:
-        return {
-            "event_id": task.event_id,
-            "ok": False,
-            "reason": str(exc),
-            "task": task,
-            "wall_s": time.time() - t0,
-        }
-    extra = {}
-    if task.keep_traces and res.E is not None:
-        extra = {"t_grid": res.t_grid, "E": res.E}
-    ev = Event(
-        event_id=task.event_id,
-        oc={**task.oc, **{k: v for k, v in res.info.items() if k not in ("oc", "fault")}},
-        fault=task.fault,
-        y01=res.y01,
-        y02=res.y02,
-        combos=res.combos,
-        S=res.S,
-        ok=res.ok,
-        reasons=res.reasons,
-        extra=extra,
-    )
-    return {
-        "event_id": task.event_id,
-        "ok": True,
-        "event": ev,
-        "wall_s": time.time() - t0,
-        "n_sims": len(res.S),
-    }
+        return _failure(task, str(exc), time.time() - t0)
+    return _success(task, res, time.time() - t0)
 
 
 def plan(
@@ -161,13 +180,21 @@ def generate(
     scheduler: str | None = None,
     keep_traces: bool = False,
     progress: bool = True,
+    engine: str = "andes",
 ) -> dict:
-    """Run Algorithm 1 into dataset folder ``out`` (created or resumed). Returns a summary."""
+    """Run Algorithm 1 into dataset folder ``out`` (created or resumed). Returns a summary.
+
+    ``engine="batch"``: one task per OC, all its faults and combinations in one batched
+    integration (:mod:`tac.grid.batch`); the dataset format is the same."""
+    from tac.grid.engine import ENGINES
+
+    if engine not in ENGINES:
+        raise TacError(f"engine {engine!r}: unknown (available: {', '.join(ENGINES)})")
     from tqdm import tqdm
 
     t_switch = case.spec.t_switch if t_switch is None else t_switch
     t_end = case.spec.t_end if t_end is None else t_end
-    ds = Dataset.create(out, make_meta(case, t_switch, t_end))
+    ds = Dataset.create(out, make_meta(case, t_switch, t_end, engine))
     tasks = plan(case, ocs, fault_buses, t_switch, t_end, keep_traces)
     todo = [t for t in tasks if not ds.has_event(t.event_id)]
     summary = {
@@ -212,12 +239,24 @@ def generate(
         client = Client(cluster)
     try:
         # whole OCs stay together on a worker where possible (engine reuse): submit in plan order
-        futures = [
-            client.submit(run_task, t, pure=False, key=f"tac-{t.event_id}-{time.time_ns()}")
-            for t in todo
-        ]
-        for fut in as_completed(futures):
-            handle(fut.result())
+        if engine == "batch":
+            groups: dict[str, list[Task]] = {}
+            for t in todo:
+                groups.setdefault(t.oc["name"], []).append(t)
+            futures = [
+                client.submit(run_oc_tasks, g, pure=False, key=f"tac-{k}-{time.time_ns()}")
+                for k, g in groups.items()
+            ]
+            for fut in as_completed(futures):
+                for r in fut.result():
+                    handle(r)
+        else:
+            futures = [
+                client.submit(run_task, t, pure=False, key=f"tac-{t.event_id}-{time.time_ns()}")
+                for t in todo
+            ]
+            for fut in as_completed(futures):
+                handle(fut.result())
     finally:
         bar.close()
         client.close()

@@ -1,4 +1,4 @@
-"""`tac report plant` and `tac grid check`."""
+"""`tac report plant`, `tac grid check`, `tac validate engines`, `tac bench engines`."""
 
 from __future__ import annotations
 
@@ -28,7 +28,53 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ints(s: str | None) -> list[int] | None:
+    return None if s in (None, "", "all") else [int(x) for x in s.split(",") if x]
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from tac.grid.batch.validate import validate
+
+    ocs = None if args.oc in (None, "") else args.oc.split(",")
+    checks = validate(args.case, ocs, _ints(args.faults), args.out or f"reports/engines/{args.case}",
+                      t_end=args.t_end, n_combos=args.combos, reference=args.reference)
+    bad = [c for c in checks if not c.passed]
+    print(f"validate engines: {len(checks) - len(bad)}/{len(checks)} events pass")
+    return 1 if bad else 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from tac.grid.batch.bench import bench
+
+    devices = tuple(d for d in args.devices.split(",") if d)
+    bench(args.case, args.oc, args.faults, args.andes_sims, args.t_end, args.h, args.threads,
+          devices)
+    return 0
+
+
 def register(cli) -> None:
+    v = cli.command("validate", "engines", help="batch engine vs ANDES: TA error per combination, "
+                    "Spearman per event, speed RMSE; writes a Markdown report + PNG", func=_validate)
+    v.add_argument("--case", required=True)
+    v.add_argument("--oc", default=None, help="OC names, comma separated (default: the base OC)")
+    v.add_argument("--faults", default=None, help="fault buses, comma separated (default: all)")
+    v.add_argument("--combos", type=int, default=None,
+                   help="check N combinations (all-off, all-on and N-2 random; default: all)")
+    v.add_argument("--t-end", type=float, default=None)
+    v.add_argument("--reference", default=None,
+                   help="ANDES dataset folder: take the ANDES TA from it instead of simulating")
+    v.add_argument("--out", default=None, help="report folder (default reports/engines/<case>)")
+    b = cli.command("bench", "engines", help="simulations per hour: ANDES vs the batch engine, "
+                    "same case, horizon and combinations, in one run", func=_bench)
+    b.add_argument("--case", required=True)
+    b.add_argument("--oc", default=None)
+    b.add_argument("--faults", type=int, default=None, help="first N fault buses (default: all)")
+    b.add_argument("--andes-sims", type=int, default=3, help="ANDES simulations timed")
+    b.add_argument("--t-end", type=float, default=None)
+    b.add_argument("--h", type=float, default=None, help="batch engine step (default 1/60 s)")
+    b.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    b.add_argument("--devices", default="cpu,cuda", help="batch devices to time (cuda if present)")
+
     p = cli.command("report", "plant", help="plant report: modes, OCs, TA table, E(t) plots",
                     func=_report_plant)
     p.add_argument("--case", required=True)

@@ -104,7 +104,14 @@ def make_engine(name: str, case, oc: OperatingCondition | str | None = None, **k
         from tac.grid.andes_engine import AndesEngine
 
         return AndesEngine(case, oc, **kw)
-    raise ConfigError(f"engine {name!r}: unknown (available: 'andes')")
+    if name == "batch":
+        from tac.grid.batch.engine import BatchEngine
+
+        return BatchEngine(case, oc, **kw)
+    raise ConfigError(f"engine {name!r}: unknown (available: {', '.join(ENGINES)})")
+
+
+ENGINES = ("andes", "batch")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -165,6 +172,13 @@ def total_action_batch(
         )
     n_c = len(case.dc_ids)
     combos = all_combos(n_c) if combos is None else np.asarray(combos, np.uint8).reshape(-1, n_c)
+    if engine == "batch" or type(engine).__name__ == "BatchEngine":
+        # every combination in one batched integration (tac.grid.batch)
+        from tac.grid.batch.run import BatchPlant, run_events
+
+        plant = engine.plant if not isinstance(engine, str) else BatchPlant.build(case, oc)
+        return run_events(plant, [fault], combos, t_switch, t_end, keep_traces=keep_traces,
+                          trace_dt=trace_dt)[0]
     eng = make_engine(engine, case, oc) if isinstance(engine, str) else engine
     bar = None
     if progress is True:

@@ -1,0 +1,251 @@
+"""Algorithm 1 on the batch engine: every (fault, combination) of one OC in one integration.
+
+The samples of one fault share their trajectory until the switching instant, so the pre-switch
+part is integrated once per fault and then fanned out to the 2^n_c combinations.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from tac.combos import all_combos
+from tac.energy import W_S_60HZ
+from tac.errors import ConfigError, SimulationError
+from tac.grid.batch.integrate import Stepper
+from tac.grid.batch.model import BatchModel
+from tac.grid.batch.plantdata import extract
+from tac.grid.engine import BatchResult, pre_fault_features
+from tac.grid.fault import Fault
+from tac.grid.oc import OperatingCondition, resolve_oc
+
+DEFAULT_H = 1.0 / 60.0  # see tac.grid.batch.integrate for the choice
+
+
+def pick_device(device: str | None = None) -> str:
+    if device in (None, "auto"):
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ConfigError(f"batch engine: device {device!r} requested but CUDA is not available")
+    return device
+
+
+@dataclass
+class BatchPlant:
+    """One (case, OC) ready for batched integration."""
+
+    case: object
+    oc: OperatingCondition
+    model: BatchModel
+    y01: np.ndarray
+    andes: object  # the initialised ANDES engine the data came from
+    build_s: float
+
+    @classmethod
+    def build(cls, case, oc=None, device: str | None = None, andes_engine=None) -> BatchPlant:
+        from tac.grid.andes_engine import AndesEngine
+        from tac.grid.case import Case, load_case
+
+        t0 = time.time()
+        if not isinstance(case, Case):
+            case = load_case(case)
+        oc = resolve_oc(case, oc)
+        eng = andes_engine or AndesEngine(case, oc)
+        eng.reset()
+        y01 = pre_fault_features(case, eng)
+        pd = extract(eng.ss, case.spec.f_nominal)
+        model = BatchModel(pd, device=pick_device(device))
+        return cls(case, oc, model, y01, eng, time.time() - t0)
+
+    def bf_index(self, bus: int) -> int:
+        buses = self.model.pd.dev["BusFreq"].link["bus"]
+        uid = self.model.pd.bus_uid(bus)
+        hit = np.flatnonzero(buses == uid)
+        if not len(hit):
+            raise ConfigError(f"batch engine: no frequency measurement at bus {bus}")
+        return int(hit[0])
+
+
+def _segments(t0: float, t1: float, h: float) -> tuple[int, float]:
+    n = max(1, math.ceil((t1 - t0) / h - 1e-9))
+    return n, (t1 - t0) / n
+
+
+def run_events(
+    plant: BatchPlant,
+    faults: Sequence[Fault | int],
+    combos: np.ndarray | None = None,
+    t_switch: float | None = None,
+    t_end: float | None = None,
+    h: float = DEFAULT_H,
+    keep_traces: bool = False,
+    trace_dt: float = 0.05,
+    keep_speeds: bool = False,
+    progress=None,
+    raise_pre: bool = True,
+) -> list[BatchResult]:
+    """Total Action of every combination for each fault of ``faults`` at the plant's OC.
+
+    Returns one :class:`BatchResult` per fault (the same record the ANDES path returns). A fault
+    whose trajectory diverges before switching has no valid features: SimulationError, or with
+    ``raise_pre=False`` a result with ``info["error"]`` and every combination failed."""
+    case, m = plant.case, plant.model
+    sp = case.spec
+    t_switch = sp.t_switch if t_switch is None else t_switch
+    t_end = sp.t_end if t_end is None else t_end
+    faults = [Fault.for_case(case, f) if isinstance(f, int) else f.resolved(case) for f in faults]
+    if not faults:
+        raise ConfigError("run_events: no faults")
+    tf = {(f.t_fault, f.t_clear) for f in faults}
+    if len(tf) != 1:
+        raise ConfigError(f"run_events: faults of one batch share t_fault/t_clear (got {tf})")
+    t_fault, t_clear = tf.pop()
+    if not 0 < t_fault < t_clear <= t_switch < t_end:
+        raise ConfigError(f"run_events: need 0 < t_fault < t_clear <= t_switch < t_end "
+                          f"({t_fault}, {t_clear}, {t_switch}, {t_end})")
+    n_c = len(case.dc_ids)
+    combos = all_combos(n_c) if combos is None else np.asarray(combos, np.uint8).reshape(-1, n_c)
+    dc_pos = _dc_positions(plant)
+    K, nf = len(combos), len(faults)
+    rows = []
+    for f in faults:
+        if f.bus not in m.fault_buses:
+            raise ConfigError(f"run_events: bus {f.bus} has no fault device (fault buses: "
+                              f"{m.fault_buses})")
+        rows.append(m.fault_buses.index(f.bus))
+    y_of = {}
+    for f in faults:  # the fault reactance of this schedule (may differ from the case default)
+        y_of[f.bus] = 1.0 / complex(f.rf, f.xf)
+    wall = time.time()
+    dev, dt = m.device, m.dtype
+    H = torch.as_tensor(m.H, dtype=dt, device=dev)[:, None]
+    w_s = 2 * math.pi * sp.f_nominal if sp.f_nominal else W_S_60HZ
+    gen_bf = [plant.bf_index(b) for b in case.gen_buses]
+    ref_bf = plant.bf_index(case.reference_bus)
+    # --- stage 1: one sample per fault until switching ---
+    st = Stepper(m, nf, h)
+    k = torch.as_tensor(rows, device=dev)
+    yf = torch.as_tensor([y_of[f.bus] for f in faults], dtype=m.cdtype, device=dev)
+    saved_y = m.fault_yk.clone()
+    m.fault_yk[k] = yf
+    try:
+        _advance(st, t_fault, h)
+        st.set_fault(k)
+        _advance(st, t_clear, h)
+        f_bf = _bus_freq(m, st.x)
+        y02 = ((f_bf[gen_bf] - f_bf[[ref_bf]]) * sp.f_nominal).T.cpu().numpy()  # [nf, n_g]
+        st.set_fault(None)
+        E_prev = _energy(st.x, m, H, w_s)
+        S = torch.zeros(nf, dtype=dt, device=dev)
+        tr_t, tr_E, tr_w = [st.t], [E_prev], [_omega(m, st.x)]
+        S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s, rec=(tr_t, tr_E, tr_w))
+        pre_bad = st.bad.clone()
+        # --- stage 2: fan out to the combinations ---
+        B = nf * K
+        st2 = Stepper(m, B, h)
+        rep = lambda a: a.repeat_interleave(K, dim=-1)  # noqa: E731  (sample = fault * K + combo)
+        st2.x, st2.a_ref, st2.t = [rep(a) for a in st.x], rep(st.a_ref), st.t
+        st2.v_guess = rep(st.v_guess) if st.v_guess is not None else None
+        st2.bad, st2.bad_t = rep(st.bad), rep(st.bad_t)
+        qc = torch.as_tensor(combos[:, dc_pos].T, dtype=dt, device=dev)  # [n_dc, K]
+        st2.q = qc.repeat(1, nf)
+        S2 = rep(S)
+        E2 = rep(E_prev)
+        tr2 = ([st2.t], [E2], [_omega(m, st2.x)])
+        S2, _ = _advance(st2, t_end, h, S=S2, E_prev=E2, H=H, w_s=w_s, rec=tr2, progress=progress)
+    finally:
+        m.fault_yk.copy_(saved_y)
+    wall = time.time() - wall
+    S2 = S2.cpu().numpy().reshape(nf, K)
+    bad = st2.bad.cpu().numpy().reshape(nf, K)
+    bad_t = st2.bad_t.cpu().numpy().reshape(nf, K)
+    out = []
+    t_pre = np.array(tr_t)
+    t_post = np.array(tr2[0])
+    for i, f in enumerate(faults):
+        if pre_bad[i]:
+            why = (f"batch engine: case {case.case_id}, OC {plant.oc.name}, fault bus {f.bus}: "
+                   f"diverged before switching (t={float(st.bad_t[i]):.3f})")
+            if raise_pre:
+                raise SimulationError(why)
+            out.append(BatchResult(combos=combos, S=np.full(K, np.nan), ok=np.zeros(K, bool),
+                                   reasons=[why] * K, y01=plant.y01.copy(), y02=y02[i],
+                                   info={"error": why}))
+            continue
+        ok = ~bad[i]
+        reasons = ["" if o else f"diverged (|w-1| > 0.1 or non-finite) at t={bt:.3f}"
+                   for o, bt in zip(ok, bad_t[i], strict=True)]
+        res = BatchResult(
+            combos=combos, S=np.where(ok, S2[i], np.nan), ok=ok, reasons=reasons,
+            y01=plant.y01.copy(), y02=y02[i], wall_s=wall / nf,
+            info={"oc": plant.oc.to_dict(), "fault": f.to_dict(), "engine": "batch",
+                  "h": h, "device": str(dev), **plant.andes.oc_report()},
+        )
+        if keep_traces or keep_speeds:
+            t_all = np.concatenate([t_pre, t_post[1:]])
+            E_pre = torch.stack(tr_E, 1)[i].cpu().numpy()  # [T1]
+            E_post = torch.stack(tr2[1], 1).reshape(nf, K, -1)[i].cpu().numpy()  # [K, T2]
+            E_all = np.concatenate([np.repeat(E_pre[None], K, 0), E_post[:, 1:]], axis=1)
+            if keep_traces:
+                res.t_grid = np.arange(t_clear, t_end + 1e-9, trace_dt)
+                res.E = np.stack([np.interp(res.t_grid, t_all, e) for e in E_all])
+            if keep_speeds:
+                w_pre = torch.stack(tr_w, 0)[:, :, i].cpu().numpy()  # [T1, ng]
+                w_post = torch.stack(tr2[2], 0)  # [T2, ng, B]
+                w_post = w_post.reshape(len(t_post), -1, nf, K)[:, :, i].permute(2, 0, 1).cpu().numpy()
+                res.info["t_speed"] = t_all
+                res.info["speed"] = np.concatenate(
+                    [np.repeat(w_pre[None], K, 0), w_post[:, 1:]], axis=1)
+        out.append(res)
+    return out
+
+
+def _dc_positions(plant: BatchPlant) -> list[int]:
+    """Column of each IBRDC device (model order) in the case's combination vectors."""
+    idx = list(plant.model.pd.dev["IBRDC"].link["_idx"])
+    ids = list(plant.case.dc_ids)
+    try:
+        return [ids.index(i) for i in idx]
+    except ValueError as exc:
+        raise ConfigError(f"batch engine: IBRDC devices {idx} do not match the case DCs {ids}") from exc
+
+
+def _omega(m: BatchModel, x):
+    return x[m.pos_of[("GENROU", "omega")]]  # [ng, B]
+
+
+def _bus_freq(m: BatchModel, x):
+    b = m.p["BusFreq"]
+    Ly, Wx = m.get(x, "BusFreq", "L_y"), m.get(x, "BusFreq", "WO_x")
+    return 1 + b.iwn * (Ly - Wx) / b.Tw  # [n_bf, B]
+
+
+def _energy(x, m, H, w_s):
+    w = _omega(m, x)
+    coi = (w * H).sum(0, keepdim=True) / H.sum()
+    return (H * w_s * (w - coi) ** 2).sum(0)  # [B]
+
+
+def _advance(st: Stepper, t1: float, h: float, S=None, E_prev=None, H=None, w_s=None, rec=None,
+             progress=None):
+    n, hh = _segments(st.t, t1, h)
+    st.h = hh
+    for i in range(n):
+        st.step()
+        if S is not None:
+            E = _energy(st.x, st.m, H, w_s)
+            S = S + 0.5 * hh * (E + E_prev)
+            E_prev = E
+            if rec is not None and (i % max(1, round(1 / 30 / hh)) == 0 or i == n - 1):
+                rec[0].append(st.t)
+                rec[1].append(E)
+                rec[2].append(_omega(st.m, st.x))
+        if progress is not None:
+            progress(st.t)
+    st.t = t1
+    return S, E_prev

@@ -1,0 +1,30 @@
+"""Model-based coordination (MBC), the paper's baseline: A(q) from ANDES EIG per switching status,
+Total Action from eigenvalues/eigenvectors (eq. 3), Total Action Sensitivities and the switching
+law (eq. 4), the offline superset of scenarios and the online nearest-scenario pick.
+
+    mbc = ModelBasedCoordinator("kundur", "OC2")
+    d = mbc.decide(8)                                  # d.q, d.tas, d.S_status
+    sup = build_superset("kundur", out="runs/mbc/kundur")
+    entry = Superset.load("runs/mbc/kundur").nearest(y01, y02)
+"""
+
+from tac.mbc.action import ModalAction, total_action_eig, total_action_vanloan
+from tac.mbc.decide import MbcDecision, ModelBasedCoordinator
+from tac.mbc.initial import InitialCondition, initial_condition
+from tac.mbc.linear import Linearizer, LinearModel
+from tac.mbc.tas import discrete_sensitivities, sensitivities, switching_law
+
+__all__ = [
+    "InitialCondition",
+    "LinearModel",
+    "Linearizer",
+    "MbcDecision",
+    "ModalAction",
+    "ModelBasedCoordinator",
+    "discrete_sensitivities",
+    "initial_condition",
+    "sensitivities",
+    "switching_law",
+    "total_action_eig",
+    "total_action_vanloan",
+]
