@@ -15,7 +15,7 @@ fault_xf: 1.0e-4
 # smallest fault reactance (of 1e-4, 3e-4, 1e-3, 3e-3, 1e-2) for which ANDES solves the fault with
 # the IBRs online (a bolted fault at MIDWAY 107 does not solve even without them)
 fault_xf_by_bus: {107: 1.0e-2, 85: 1.0e-3, 13: 3.0e-3, 160: 3.0e-4, 112: 3.0e-4, 138: 3.0e-4, 28: 1.0e-2}
-pss_keep_buses: [10, 29, 64, 69, 78, 139]
+pss_keep_buses: [10, 29, 64, 69, 78, 139, 161]   # 161: without it the 1.0 Hz swing of gen 161 is marginally unstable (-0.03 %) with the IBRs online
 init_ignore: ["sig IEEEST", "IN ST2CUT"]   # offsets present in the original ANDES data
 ibr_q_limit: 0.5               # IBR |Q| <= 0.5 * rating in the power flow (PV -> PQ at the limit)
 ibr_params:                 # at light load the IBR PVs absorb Q beyond the default Iq floor (-1.5 pu)

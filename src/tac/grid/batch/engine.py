@@ -22,7 +22,7 @@ from tac.grid.fault import Fault
 
 class BatchEngine(Engine):
     def __init__(self, case, oc, h: float = DEFAULT_H, device: str | None = "cpu", **_):
-        self.plant = BatchPlant.build(case, oc, device=device)
+        self.plant = BatchPlant.build(case, oc, device=device, all_measurements=True)
         self.case, self.oc = self.plant.case, self.plant.oc
         self.m = self.plant.model
         self.h = h

@@ -221,3 +221,34 @@ def _dense(sp, n: int) -> np.ndarray:
     if hasattr(sp, "toarray"):
         return np.asarray(sp.toarray(), dtype=complex)
     return np.array(sp, dtype=complex).reshape(n, n)
+
+
+def prune_bus_freq(pd: PlantData, keep_buses) -> PlantData:
+    """A copy of ``pd`` with only the frequency measurements (BusFreq) that something reads: those
+    at ``keep_buses`` (bus numbers) and those feeding a DC or a PSS. Batched Total-Action runs need
+    no PMU-only measurement, and each one costs a network row and an angle per sample."""
+    import copy
+
+    bf = pd.dev["BusFreq"]
+    keep = {pd.bus_uid(b) for b in keep_buses}
+    used = set()
+    for m, attrs in (("IBRDC", ("busf1", "busf2")), ("ST2CUT", ("busfreq",))):
+        if m in pd.dev:
+            for a in attrs:
+                used |= set(pd.dev[m].link[a].tolist())
+    sel = [k for k in range(bf.n) if bf.link["bus"][k] in keep or k in used]
+    new_of = {old: new for new, old in enumerate(sel)}
+    out = copy.copy(pd)
+    out.dev = dict(pd.dev)
+    nb = Device("BusFreq", len(sel), {k: v[sel] for k, v in bf.v.items()},
+                {k: v[sel] for k, v in bf.link.items() if k != "_on"})
+    nb.link["_on"] = bf.link["_on"]
+    out.dev["BusFreq"] = nb
+    for m, attrs in (("IBRDC", ("busf1", "busf2")), ("ST2CUT", ("busfreq",))):
+        if m in pd.dev:
+            d = copy.copy(pd.dev[m])
+            d.link = dict(d.link)
+            for a in attrs:
+                d.link[a] = np.array([new_of[int(i)] for i in d.link[a]], int)
+            out.dev[m] = d
+    return out

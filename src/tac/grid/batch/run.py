@@ -19,7 +19,7 @@ from tac.energy import W_S_60HZ
 from tac.errors import ConfigError, SimulationError
 from tac.grid.batch.integrate import Stepper
 from tac.grid.batch.model import BatchModel
-from tac.grid.batch.plantdata import extract
+from tac.grid.batch.plantdata import extract, prune_bus_freq
 from tac.grid.engine import BatchResult, pre_fault_features
 from tac.grid.fault import Fault
 from tac.grid.oc import OperatingCondition, resolve_oc
@@ -47,7 +47,11 @@ class BatchPlant:
     build_s: float
 
     @classmethod
-    def build(cls, case, oc=None, device: str | None = None, andes_engine=None) -> BatchPlant:
+    def build(cls, case, oc=None, device: str | None = None, andes_engine=None,
+              all_measurements: bool = False) -> BatchPlant:
+        """``all_measurements``: keep every frequency measurement of the ANDES plant (the
+        steppable engine's PMUs); by default only what Total Action runs read (the generator
+        and reference buses for y02, and the DC / PSS inputs)."""
         from tac.grid.andes_engine import AndesEngine
         from tac.grid.case import Case, load_case
 
@@ -59,6 +63,8 @@ class BatchPlant:
         eng.reset()
         y01 = pre_fault_features(case, eng)
         pd = extract(eng.ss, case.spec.f_nominal)
+        if not all_measurements:
+            pd = prune_bus_freq(pd, list(case.gen_buses) + [case.reference_bus])
         model = BatchModel(pd, device=pick_device(device))
         return cls(case, oc, model, y01, eng, time.time() - t0)
 
@@ -143,7 +149,9 @@ def run_events(
         E_prev = _energy(st.x, m, H, w_s)
         S = torch.zeros(nf, dtype=dt, device=dev)
         tr_t, tr_E, tr_w = [st.t], [E_prev], [_omega(m, st.x)]
-        S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s, rec=(tr_t, tr_E, tr_w))
+        keep = keep_traces or keep_speeds
+        S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s,
+                             rec=(tr_t, tr_E, tr_w) if keep else None)
         pre_bad = st.bad.clone()
         # --- stage 2: fan out to the combinations ---
         B = nf * K
@@ -157,7 +165,8 @@ def run_events(
         S2 = rep(S)
         E2 = rep(E_prev)
         tr2 = ([st2.t], [E2], [_omega(m, st2.x)])
-        S2, _ = _advance(st2, t_end, h, S=S2, E_prev=E2, H=H, w_s=w_s, rec=tr2, progress=progress)
+        S2, _ = _advance(st2, t_end, h, S=S2, E_prev=E2, H=H, w_s=w_s, rec=tr2 if keep else None,
+                         progress=progress)
     finally:
         m.fault_yk.copy_(saved_y)
     wall = time.time() - wall

@@ -1,0 +1,210 @@
+"""`tac experiment paper` (tac.experiments.paper) on the shipped Kundur dataset and model."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tac.combos import combo_codes
+from tac.errors import ConfigError
+from tac.experiments.paper import (
+    PaperConfig,
+    coi_spectrum,
+    load_inputs,
+    run_paper,
+    section_g,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO / "data" / "kundur"
+MODEL = REPO / "models" / "kundur" / "default"
+
+pytestmark = pytest.mark.skipif(
+    not (DATA / "dataset.json").is_file() or not (MODEL / "model.json").is_file(),
+    reason="needs data/kundur and models/kundur/default",
+)
+
+
+def _cfg(out: Path, **kw) -> PaperConfig:
+    base = {"case": "kundur", "data": str(DATA), "model": str(MODEL), "out": str(out),
+            "progress": False, "mbc": False}
+    return PaperConfig(**{**base, **kw})
+
+
+@pytest.fixture(scope="module")
+def report_af(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("paper_af")
+    run_paper(_cfg(out, sections="a,f,g", n_decide=50))
+    return out
+
+
+def _load(out: Path, s: str) -> dict:
+    return json.loads((out / "results" / f"{s}.json").read_text())
+
+
+def test_section_list_is_honoured(report_af):
+    res = {p.stem for p in (report_af / "results").glob("*.json")}
+    assert res == {"a", "f", "g"}
+    pngs = {p.name for p in report_af.glob("*.png")}
+    assert pngs == {"a_ta_schemes.png"}
+    md = (report_af / "README.md").read_text()
+    assert "## a." in md and "## f." in md and "## g." in md
+    assert "## b." not in md and "## e." not in md
+    assert "--sections a" in md  # the command regenerating the section's figure
+
+
+def test_rerun_of_one_section_keeps_the_others(report_af, tmp_path):
+    out = tmp_path / "r"
+    shutil.copytree(report_af, out)
+    before = _load(out, "a")["created"]
+    run_paper(_cfg(out, sections="f", n_decide=20))
+    assert _load(out, "a")["created"] == before
+    md = (out / "README.md").read_text()
+    assert "## a." in md and "## f." in md
+
+
+def test_table_best_is_lowest_and_dic_is_dataset_S_of_its_pick(report_af):
+    from tac.coordinate import Coordinator
+    from tac.data.dataset import Dataset
+    from tac.learn.artifact import load_model
+
+    a = _load(report_af, "a")
+    ds = Dataset.open(DATA)
+    coord = Coordinator(load_model(MODEL), threads=1)
+    assert a["rows_base"] and all(r["oc"] == "OC2" for r in a["rows_base"])
+    assert [r["fault_bus"] for r in a["rows_paper"]] == a["paper_faults"]
+    for r in a["rows_base"]:
+        assert "MBC" not in r["codes"]  # --no-mbc
+        for s, v in r["S"].items():
+            assert r["S"]["best"] <= v + 1e-15, s
+        assert r["S"]["no DC"] == pytest.approx(r["S"]["no DC"])
+        ev = ds.read_event(r["event_id"])
+        S = dict(zip(combo_codes(ev.combos).tolist(), ev.S.tolist(), strict=True))
+        assert r["S"]["DIC"] == pytest.approx(S[r["codes"]["DIC"]], rel=1e-12)
+        assert r["S"]["fixed set"] == pytest.approx(S[7], rel=1e-12)  # kundur: every DC on
+        assert r["S"]["no DC"] == pytest.approx(S[0], rel=1e-12)
+        assert r["codes"]["DIC"] == coord.decide(np.concatenate([ev.y01, ev.y02])).code
+        assert r["reduction_pct"]["DIC"] == pytest.approx(
+            100 * (1 - S[r["codes"]["DIC"]] / S[0]))
+    s = a["summary_all"]
+    assert s["n"] == 78 and 0 <= s["dic_top1"] <= s["n"]
+    assert "mean_red_MBC" not in s
+
+
+def test_decision_time_section(report_af):
+    f = _load(report_af, "f")
+    assert f["n"] == 50 and f["n_combos"] == 8
+    assert 0 < f["p50_ms"] <= f["p99_ms"] <= f["max_ms"]
+
+
+def test_bad_inputs_raise_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="--sections"):
+        _cfg(tmp_path, sections="a,z").section_list()
+    with pytest.raises(ConfigError, match="--data"):
+        load_inputs(_cfg(tmp_path / "o", data=str(tmp_path / "missing")))
+    with pytest.raises(ConfigError, match="--model"):
+        load_inputs(_cfg(tmp_path / "o", model=str(tmp_path / "missing")))
+    # a dataset of another case
+    bad = tmp_path / "data_wecc"
+    bad.mkdir()
+    meta = json.loads((DATA / "dataset.json").read_text())
+    meta["case_id"] = "wecc179"
+    (bad / "dataset.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError, match="dataset is for case 'wecc179'"):
+        load_inputs(_cfg(tmp_path / "o", data=str(bad)))
+    # a model of another case
+    m = tmp_path / "model_wecc"
+    shutil.copytree(MODEL, m)
+    mj = json.loads((m / "model.json").read_text())
+    mj["case_id"] = "wecc179"
+    (m / "model.json").write_text(json.dumps(mj))
+    with pytest.raises(ConfigError, match="model is for case 'wecc179'"):
+        load_inputs(_cfg(tmp_path / "o", model=str(m)))
+    # same case id, other case version
+    mj["case_id"], mj["case_hash"] = "kundur", "0" * 64
+    (m / "model.json").write_text(json.dumps(mj))
+    with pytest.raises(ConfigError, match="--model"):
+        load_inputs(_cfg(tmp_path / "o", model=str(m)))
+    with pytest.raises(ConfigError, match="no event"):
+        ctx = load_inputs(_cfg(tmp_path / "o"))
+        ctx.event("OC2", 107)
+
+
+def test_command_line_round_trip(tmp_path):
+    from tac.cli import build
+
+    cfg = _cfg(tmp_path, lc_epochs=5)
+    cmd = cfg.command("b")
+    assert "--sections b" in cmd and "--no-mbc" in cmd and "--lc-epochs 5" in cmd
+    args = build().parser.parse_args(cmd.split()[1:])
+    assert args.sections == "b" and args.no_mbc and args.lc_epochs == 5
+    assert args.func.__module__ == "tac.experiments.paper_commands"
+
+
+def test_coi_spectrum_peak_and_common_mode():
+    t = np.arange(2.05, 20.0, 1 / 30)
+    H = np.array([3.0, 3.0])
+    f0 = 0.7
+    osc = 1e-3 * np.sin(2 * np.pi * f0 * t) * np.exp(-0.1 * (t - 2))
+    f, a = coi_spectrum(t, np.stack([1 + osc, 1 - osc], 1), H, 2.05)
+    assert abs(f[np.argmax(a)] - f0) < 0.06
+    _, a0 = coi_spectrum(t, np.stack([1 + osc, 1 + osc], 1), H, 2.05)  # no relative motion
+    assert a0.max() < 1e-12
+
+
+def test_section_g_says_where_dic_loses():
+    row = {"fault_bus": 5, "oc": "OC2", "codes": {"no DC": 0, "fixed set": 7, "DIC": 3, "best": 6},
+           "S": {"no DC": 1.0, "fixed set": 0.7, "DIC": 0.8, "best": 0.6},
+           "reduction_pct": {"no DC": 0.0, "fixed set": 30.0, "DIC": 20.0, "best": 40.0},
+           "dic_regret_pct": 33.3}
+    summ = {"n": 1, "dic_beats_fixed": 0, "dic_top1": 0, "dic_mean_regret_pct": 33.3,
+            "dic_max_regret_pct": 33.3, "fixed_worse_than_none": 0, "dic_worse_than_none": 0}
+    info = {"case": "kundur", "engine": "andes", "n_events": 1, "n_combos": 8, "t_end": 20.0,
+            "t_switch": 2.55, "model_structure": {"kind": "structured"}, "model_params": 10}
+    g = section_g({"a": {"summary_all": summ, "rows_paper": [row], "rows_base": [row]}}, info)
+    text = "\n".join(g["bullets"])
+    assert "DIC does not beat the fixed set here" in text
+    assert "DIC loses to the fixed set at the base OC for faults 5" in text
+
+
+def test_learning_curve_section(tmp_path):
+    run_paper(_cfg(tmp_path, sections="d", lc_epochs=3, lc_counts="2,4",
+                   lc_test_ocs="OC6,OC10"))
+    d = _load(tmp_path, "d")
+    assert [c["n_ocs"] for c in d["curve"]] == [2, 4]
+    assert d["test_ocs"] == ["OC6", "OC10"]
+    assert all(np.isfinite(c["mean_mape"]) for c in d["curve"])
+    assert (tmp_path / "d_learning_curve.png").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.andes
+def test_case_study_and_delay_resimulate_consistently(tmp_path):
+    run_paper(_cfg(tmp_path, sections="b,e", cases_b="OC2:6", delays="0.149,0.5"))
+    b = _load(tmp_path, "b")
+    (c,) = b["cases"]
+    assert (tmp_path / c["figure"]).is_file()
+    for s, v in c["S_resim"].items():  # batch engine vs the dataset's ANDES S
+        assert v == pytest.approx(c["row"]["S"][s], rel=0.05), s
+    e = _load(tmp_path, "e")
+    assert {r["fault_bus"] for r in e["rows"]} == {5, 6, 7, 8, 9, 10}
+    for r in e["rows"]:  # tau = t_switch - t_clear is the nominal switching instant
+        assert r["S_dic"]["0.5"] == pytest.approx(r["S_dic_t_switch"], rel=1e-9)
+        assert r["S_loss"] == r["S_none"]
+
+
+@pytest.mark.slow
+@pytest.mark.andes
+def test_generalisation_section(tmp_path):
+    run_paper(_cfg(tmp_path, sections="c", gen_train_faults="5,6", lc_epochs=5))
+    c = _load(tmp_path, "c")
+    assert c["gen_faults"] == [1, 3]
+    assert len(c["models"]) == 2 and c["corridor"]["train_faults"] == [5, 6]
+    for r in c["rows"]:
+        for m in r["models"].values():
+            assert -1 <= m["spearman"] <= 1 and m["regret_pct"] >= 0
+    assert {s["fault_bus"] for s in c["spectra"] if s["unseen"]} == {1, 3}

@@ -1,0 +1,115 @@
+"""The batch engine (tac.grid.batch) on Kundur: equilibrium, agreement with ANDES, failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from tac.combos import all_combos
+from tac.errors import ConfigError
+from tac.grid.batch import BatchPlant, run_events
+from tac.grid.batch import plantdata
+from tac.grid.batch.integrate import Stepper
+from tac.grid.engine import make_engine, total_action_batch
+from tac.grid.fault import Fault
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return BatchPlant.build("kundur", "OC2")
+
+
+def test_initial_state_is_an_equilibrium(plant):
+    m = plant.model
+    st = Stepper(m, 1, 1 / 60)
+    ref = torch.polar(torch.ones_like(st.a_ref), -st.a_ref)
+    dx, V = m.rhs(st.x, st.q, None, st.a_ref, ref)
+    worst = max(float(d.abs().max()) for d in dx)
+    assert worst < 1e-4, f"max |dx/dt| at t=0: {worst}"
+    assert float((V - m.V0_obs).abs().max()) < 1e-5  # the network reproduces the power flow
+
+
+def test_agrees_with_andes_on_a_short_horizon(plant):
+    combos = all_combos(3)[[0, 3, 7]]
+    fault = Fault.for_case(plant.case, 8)
+    rb = run_events(plant, [fault], combos, t_end=6.0)[0]
+    ra = total_action_batch(plant.case, plant.oc, fault, combos, t_end=6.0, engine=plant.andes)
+    rel = np.abs(rb.S - ra.S) / ra.S
+    assert rb.ok.all() and rel.max() < 0.05, (rb.S, ra.S)
+    assert list(np.argsort(rb.S)) == list(np.argsort(ra.S))
+    assert np.allclose(rb.y01, ra.y01, rtol=1e-3)
+
+
+def test_steppable_engine_matches_the_batch_path(plant):
+    from tac.energy import oscillation_energy, total_action
+
+    eng = make_engine("batch", plant.case, plant.oc)
+    f = Fault.for_case(plant.case, 8)
+    eng.reset()
+    eng.schedule_fault(f)
+    eng.advance_to(2.55)
+    eng.set_q("dc6", 1)
+    eng.advance_to(6.0)
+    t, w = eng.speed_trace()
+    S = total_action(t, oscillation_energy(w, eng.machine_H), t0=f.t_clear, t_end=6.0)
+    r = run_events(plant, [f], np.array([[1, 0, 0]], np.uint8), t_end=6.0)[0]
+    assert abs(S - r.S[0]) / r.S[0] < 0.01
+    m = eng.measure()
+    assert set(plant.case.tie_lines) <= set(m.line_p_mw) and m.t == pytest.approx(6.0)
+
+
+def test_divergence_is_reported_per_sample():
+    plant = BatchPlant.build("kundur", "OC2")  # its own: the DC gains are made destabilising
+    c = plant.model.p["IBRDC"]
+    c.K, c.Vmax, c.Vmin = -20 * c.K, 1e4 * c.Vmax, 1e4 * c.Vmin
+    combos = np.array([[0, 0, 0], [1, 1, 1]], np.uint8)
+    r = run_events(plant, [8], combos, t_end=8.0)[0]
+    assert r.ok.tolist() == [True, False]
+    assert np.isfinite(r.S[0]) and np.isnan(r.S[1])
+    assert "diverged" in r.reasons[1]
+
+
+def test_unimplemented_models_and_options_are_refused(plant, monkeypatch):
+    ss = plant.andes.ss
+    monkeypatch.setattr(plantdata, "DYNAMIC_MODELS",
+                        tuple(m for m in plantdata.DYNAMIC_MODELS if m != "TGOV1"))
+    with pytest.raises(ConfigError, match="TGOV1"):
+        plantdata.extract(ss, 60.0)
+    monkeypatch.undo()
+    old = ss.REECA1.QFLAG.v.copy()
+    ss.REECA1.QFLAG.v[:] = 1
+    try:
+        with pytest.raises(ConfigError, match="REECA1.QFLAG"):
+            plantdata.extract(ss, 60.0)
+    finally:
+        ss.REECA1.QFLAG.v[:] = old
+
+
+def test_generate_with_the_batch_engine_writes_a_standard_dataset(tmp_path):
+    from tac.data.dataset import Dataset
+    from tac.data.generate import generate
+    from tac.grid.case import load_case
+
+    case = load_case("kundur")
+    s = generate(case, str(tmp_path / "ds"), [case.oc("OC2")], [8, 9], t_end=5.0, progress=False,
+                 engine="batch")
+    assert s["written"] == 2 and s["failed"] == 0
+    ds = Dataset.open(tmp_path / "ds")
+    assert ds.meta.engine == "batch"
+    ev = ds.read_event("OC2__f8")
+    assert ev.S.shape == (8,) and np.isfinite(ev.S).all() and ev.y02.shape == (4,)
+
+
+@pytest.mark.slow
+def test_validation_against_andes_meets_the_targets(tmp_path):
+    """The issue's thresholds on full-horizon Kundur events (all 8 combinations each)."""
+    from tac.grid.batch.validate import TARGETS, validate
+
+    checks = validate("kundur", ["OC2", "OC9"], [6, 8], str(tmp_path / "rep"))
+    for c in checks:
+        assert c.median_rel_err <= TARGETS["median_rel_err"], c
+        assert c.max_rel_err <= TARGETS["max_rel_err"], c
+        assert c.spearman >= TARGETS["spearman"], c
+        assert c.speed_rmse_pu < 1e-3, c
+    assert (tmp_path / "rep" / "README.md").exists() and (tmp_path / "rep" / "engines.png").exists()
