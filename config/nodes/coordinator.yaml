@@ -8,3 +8,4 @@
     heartbeat_timeout_s: 1.0
     search: auto
     compute_latency: "0.0"
+    lockstep: false

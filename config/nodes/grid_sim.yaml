@@ -13,3 +13,5 @@
     fault_duration_s: 0.05
     result_path: ""
     wait_for_graph_s: 0.0
+    lockstep: false
+    lockstep_timeout_s: 30.0

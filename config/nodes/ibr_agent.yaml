@@ -7,3 +7,4 @@
     command_latency: "0.0"
     heartbeat_period_s: 0.1
     seed: 0
+    lockstep: false

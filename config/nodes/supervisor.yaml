@@ -8,3 +8,4 @@
     repair_method: minimal-error
     poll_period_s: 0.005
     diagnostics_period_s: 1.0
+    lockstep: false

@@ -5,6 +5,7 @@ with no DC and the fixed set, with E(t)/E(t0) plots, and checks run-to-run repro
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,8 @@ class DelayExperiment(BaseModel):
     fault_bus: int = 0
     horizon_s: float = Field(10.0, gt=0)
     real_time_factor: float = Field(1.0, ge=0)
+    lockstep: bool = Field(False, description="every node's `lockstep` parameter: the closed "
+                           "loop deterministic for a given seed (tac.runtime.lockstep)")
     repeats: int = Field(1, ge=1)
     timeout_s: float = Field(900.0, gt=0)
     delays: list[DelayCase] = Field(min_length=1)
@@ -54,11 +57,17 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or root / "reports" / "delay" / case.case_id)
     out.mkdir(parents=True, exist_ok=True)
     extra_model = {"coordinator": {"model": str((root / exp.model).resolve())}} if exp.model else {}
+    lockstep = {k: {"lockstep": exp.lockstep}
+                for k in ("grid_sim", "supervisor", "coordinator", "ibr_agent")}
     rows, traces = [], {}
+    wall0 = time.monotonic()
     for rep in range(exp.repeats):
         for d in exp.delays:
             print(f"[{rep + 1}/{exp.repeats}] delay {d.name}: running the graph ...", flush=True)
-            extra = {"ibr_agent": {"command_latency": d.command_latency}, **extra_model}
+            extra = {k: dict(v) for k, v in lockstep.items()}
+            extra["ibr_agent"]["command_latency"] = d.command_latency
+            for k, v in extra_model.items():
+                extra.setdefault(k, {}).update(v)
             r = run_closed_loop(spec, graph, case, out / "runs" / f"{_slug(d.name)}-{rep}",
                                 fault_bus, exp.horizon_s, exp.real_time_factor, exp.timeout_s,
                                 extra=extra)
@@ -66,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
             q_log = r["summary"]["q_log"]
             rows.append({"delay": d.name, "rep": rep, "S": r["summary"]["S"],
                          "q": [int(v) for v in dec.q] if dec else None,
-                         "applied_at": min((t for t, _, _ in q_log), default=None)})
+                         "applied_at": min((t for t, _, _ in q_log), default=None),
+                         "q_log": q_log, "wall_s": r["wall_s"],
+                         "lockstep": r["summary"].get("lockstep")})
             traces.setdefault(d.name, (r["t"], r["E"], r["summary"]["t0"]))
             print(f"    S={rows[-1]['S']:.5g} q={rows[-1]['q']} applied at "
                   f"{rows[-1]['applied_at']}", flush=True)
@@ -77,11 +88,14 @@ def run(args: argparse.Namespace) -> int:
     _plot(out / "delay_energy.png", traces, ref[:2], case.case_id, fault_bus)
     _bars(out / "delay_ta.png", rows, S_none, S_fixed)
     spread = _reproducibility(rows)
-    _write(out / "README.md", exp, cfg_path, case, fault_bus, rows, S_none, S_fixed, spread)
+    same_steps = _same_q_logs(rows)
+    _write(out / "README.md", exp, cfg_path, case, fault_bus, rows, S_none, S_fixed, spread,
+           same_steps, time.monotonic() - wall0)
     worst = max(spread.values()) if spread else float("nan")
     print(f"wrote {out / 'README.md'}")
     print(f"delay runs={len(rows)} S_nodc={S_none:.5g} S_fixed={S_fixed:.5g} "
-          f"max_repeat_spread_pct={worst:.3f}")
+          f"max_repeat_spread_pct={worst:.3f} "
+          f"identical_q_logs={sum(same_steps.values())}/{len(same_steps)}")
     return 0
 
 
@@ -94,6 +108,15 @@ def _reproducibility(rows) -> dict[str, float]:
     for r in rows:
         by.setdefault(r["delay"], []).append(r["S"])
     return {k: 100 * (max(v) - min(v)) / min(v) for k, v in by.items() if len(v) > 1}
+
+
+def _same_q_logs(rows) -> dict[str, bool]:
+    """Per delay (with repeats): did every repeat apply the same q at the same plant steps?"""
+    by: dict[str, list] = {}
+    for r in rows:
+        # DCs switched at one step may reach the plant in either order: same step, same run
+        by.setdefault(r["delay"], []).append(sorted((round(t, 9), dc, q) for t, dc, q in r["q_log"]))
+    return {k: all(v == logs[0] for v in logs) for k, logs in by.items() if len(logs) > 1}
 
 
 def _plot(path, traces, refs, case_id, bus):
@@ -142,24 +165,39 @@ def _bars(path, rows, S_none, S_fixed):
     plt.close(fig)
 
 
-def _write(path, exp, cfg_path, case, bus, rows, S_none, S_fixed, spread):
+def _write(path, exp, cfg_path, case, bus, rows, S_none, S_fixed, spread, same_steps, wall):
+    mode = ("**lockstep on**: the plant waits, after each step, for the supervisor's, the "
+            "coordinator's and every agent's ack, so a command is applied at exactly the first "
+            "plant step at or after its due time (`tac.runtime.lockstep`); the real-time factor "
+            "is an upper bound on pace" if exp.lockstep else
+            "lockstep off: the plant runs against the wall clock and a command lands at whatever "
+            "step is current when the agent's status arrives")
     lines = [f"# Delay robustness — {case.case_id}, fault at bus {bus}", "",
              f"Command: `tac experiment delay --config {cfg_path}` "
              f"(horizon {exp.horizon_s} s, real-time factor {exp.real_time_factor}, "
-             f"{exp.repeats} repeat(s)). The delay is the agents' injected command latency in "
-             "sim time, on top of the supervisor's lag time and the graph's own latency.", "",
-             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set |",
-             "|---|---:|---|---:|---:|---:|---:|"]
+             f"{exp.repeats} repeat(s), {wall:.0f} s wall in all). The delay is the agents' "
+             "injected command latency in sim time, on top of the supervisor's lag time and the "
+             f"graph's own latency; {mode}.", "",
+             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set |"
+             " wall (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in rows:
         q = "".join(map(str, r["q"])) if r["q"] else "-"
         at = f"{r['applied_at']:.3f}" if r["applied_at"] is not None else "never"
-        lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {at} | {r['S']:.5g} | "
-                     f"{100 * (1 - r['S'] / S_none):.1f} % | {100 * (1 - r['S'] / S_fixed):.1f} % |")
+        dropped = (r.get("lockstep") or {}).get("dropped")
+        note = f" (lockstep dropped {', '.join(dropped)})" if dropped else ""
+        lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {at}{note} | {r['S']:.5g} | "
+                     f"{100 * (1 - r['S'] / S_none):.1f} % | {100 * (1 - r['S'] / S_fixed):.1f} % |"
+                     f" {r['wall_s']:.0f} |")
     lines += ["", f"No DC: S = {S_none:.5g}; fixed set ({', '.join(case.spec.fixed_set) or 'none'}"
               f"), always on: S = {S_fixed:.5g}.", ""]
     if spread:
         lines.append("Repeat spread (max-min)/min of S per delay: " +
-                     ", ".join(f"{k}: {v:.3f} %" for k, v in spread.items()) + ".")
+                     ", ".join(f"{k}: {v:.3f} %" for k, v in spread.items()) +
+                     f"; worst {max(spread.values()):.3f} %.")
+    if same_steps:
+        lines += ["", "Same q applied at the same plant steps (every DC) in every repeat: " +
+                  ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in same_steps.items()) + "."]
     lines += ["", "![TA per delay](delay_ta.png)", "", "![E(t)/E(t0)](delay_energy.png)", ""]
     Path(path).write_text("\n".join(lines))
 

@@ -80,6 +80,12 @@ def expand(spec: GraphSpec, source: str = "graph", extra: dict[str, dict] | None
             values = validate(model, {**base, **over}, f"{source}: {n.executable}").model_dump()
             name = n.name or (f"ibr_agent_{over['dc_id']}" if n.for_each_dc else n.executable)
             out.append((n.model_copy(update={"name": name}), over, values))
+    modes = {n.name: v["lockstep"] for n, _, v in out if "lockstep" in v}
+    if len(set(modes.values())) > 1:
+        on = sorted(k for k, v in modes.items() if v)
+        off = sorted(k for k, v in modes.items() if not v)
+        raise ConfigError(f"{source}: lockstep must be the same on every node "
+                          f"(on: {on}; off: {off})")
     return out
 
 

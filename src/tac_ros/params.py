@@ -34,6 +34,13 @@ class GridSimParams(NodeParams):
     wait_for_graph_s: float = Field(0.0, ge=0, description="before stepping, wait up to this many "
                                     "wall s for every agent's status and a subscriber on "
                                     "/grid/events and on each PMU topic; 0 = start at once")
+    lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
+                           "after each step wait for the supervisor's, coordinator's and agents' "
+                           "acks, so a DC command lands at exactly its due step; the real-time "
+                           "factor stays an upper bound on pace")
+    lockstep_timeout_s: float = Field(30.0, gt=0, description="lockstep: a peer silent this many "
+                                      "wall s is dropped from the barrier (warning; the run is "
+                                      "then not guaranteed deterministic)")
 
 
 class SupervisorParams(NodeParams):
@@ -44,6 +51,8 @@ class SupervisorParams(NodeParams):
                                description="statistical | minimal-error | dnn | none")
     poll_period_s: float = Field(0.005, gt=0, description="how often due frames are emitted, sim s")
     diagnostics_period_s: float = Field(1.0, gt=0, description="/diagnostics period, sim s")
+    lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
+                           "samples are taken at the plant's tick time and frames emitted per tick, not by the poll timer; same value on every node of the graph")
 
 
 class CoordinatorParams(NodeParams):
@@ -53,6 +62,8 @@ class CoordinatorParams(NodeParams):
     heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
     search: str = Field("auto", description="auto | exhaustive | sequential | local")
     compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML")
+    lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
+                           "events and frames are handled per plant tick, now = the tick time; same value on every node of the graph")
 
 
 class IbrAgentParams(NodeParams):
@@ -62,6 +73,8 @@ class IbrAgentParams(NodeParams):
                                  " e.g. 0.149 or {kind: uniform, low: 0.1, high: 0.2, loss: 0.1}")
     heartbeat_period_s: float = Field(0.1, gt=0, description="DcStatus heartbeat period, sim s")
     seed: int = Field(0, description="random seed of the injected impairments")
+    lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
+                           "commands are applied on the plant's ticks, at stamp + latency; same value on every node of the graph")
 
 
 def latency(spec: str, name: str):

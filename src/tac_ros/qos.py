@@ -18,3 +18,9 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 #: /clock
 CLOCK = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: lockstep tick: late joiners get the current one (the plant republishes it while it waits)
+TICK = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+#: lockstep acks: every peer's, in order
+ACK = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                 history=HistoryPolicy.KEEP_LAST)

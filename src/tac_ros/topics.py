@@ -6,6 +6,9 @@ FRAMES = "/supervisor/frames"
 DECISION = "/coordinator/decision"
 DIAGNOSTICS = "/diagnostics"
 INJECT_FAULT = "/grid/inject_fault"
+#: lockstep (tac.runtime.lockstep): the plant's tick after each step, and the peers' acks
+LOCKSTEP_TICK = "/grid/lockstep/tick"
+LOCKSTEP_ACK = "/grid/lockstep/ack"
 
 
 def pmu(pmu_id: str) -> str:

@@ -9,15 +9,17 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from tac.coordinate import Coordinator
 from tac.errors import ConfigError
 from tac.grid import load_case
 from tac.learn import all_combos, load_model
 from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
+from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick, TickGate
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
 from tac_ros import qos, topics
-from tac_ros.convert import now_s, to_seconds
+from tac_ros.convert import now_s, to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import CoordinatorParams, latency
@@ -53,17 +55,40 @@ class CoordinatorNode(Node):
         for d in self.model.dc_ids:
             self.create_subscription(DcStatus, topics.dc_status(d), self._on_status, qos.RELIABLE)
         self._pending: list = []
+        # lockstep: events and frames are held until the plant's tick and the supervisor's ack
+        # for it are in, then handled at now = the tick time
+        self.gate: TickGate | None = None
+        self._n_events = self._n_frames = self._n_decisions = 0
+        self._sup_ack: list[float] | None = None
+        self._held_events: list[FaultEvent] = []
+        self._held_frames: list[PmuFrame] = []
+        self._now: float | None = None
+        if p.lockstep:
+            self.gate = TickGate()
+            self.ack_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_ACK, qos.ACK)
+            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_TICK, self._on_tick,
+                                     qos.TICK)
+            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_ACK, self._on_peer_ack,
+                                     qos.ACK)
         self.get_logger().info(
             f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
             f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}")
 
     # -- inputs ------------------------------------------------------------------------------
+    def now(self) -> float:
+        """Sim time: the tick being handled under lockstep, else the node's clock."""
+        return self._now if self._now is not None else now_s(self)
+
     def _on_status(self, msg: DcStatus) -> None:
         if not self.roster.heard(msg.dc_id, now_s(self), bool(msg.in_service), msg.applied_q,
                                  msg.decision_id):
             self.diag.dropped_message(topics.dc_status(msg.dc_id), f"unknown dc_id {msg.dc_id!r}")
 
     def _on_event(self, msg: FaultEvent) -> None:
+        if self.gate is not None and self._now is None:
+            self._n_events += 1
+            self._held_events.append(msg)
+            return self._try_tick()
         if msg.kind == FaultEvent.KIND_APPLIED:
             self.event_id = msg.event_id
             self.capture.fault_applied(msg.fault_time_s)
@@ -77,6 +102,10 @@ class CoordinatorNode(Node):
             self.diag.dropped_message(topics.EVENTS, f"unknown FaultEvent kind {msg.kind}")
 
     def _on_frame(self, msg: PmuFrame) -> None:
+        if self.gate is not None and self._now is None:
+            self._n_frames += 1
+            self._held_frames.append(msg)
+            return self._try_tick()
         if len(msg.values) != len(msg.channel_names):
             return self.diag.dropped_message(
                 topics.FRAMES, f"{len(msg.values)} values for {len(msg.channel_names)} channels")
@@ -85,9 +114,48 @@ class CoordinatorNode(Node):
         if got is not None:
             self._decide(got)
 
+    # -- lockstep ----------------------------------------------------------------------------
+    def _on_tick(self, msg: Float64MultiArray) -> None:
+        tick = Tick.parse(msg.data)
+        if tick is None:
+            return self.diag.dropped_message(topics.LOCKSTEP_TICK, "malformed tick")
+        if self.gate.offer(tick):
+            return self._ack()
+        self._try_tick()
+
+    def _on_peer_ack(self, msg: Float64MultiArray) -> None:
+        if msg.layout.dim and msg.layout.dim[0].label == SUPERVISOR and len(msg.data) >= 3:
+            self._sup_ack = list(msg.data)
+            self._try_tick()
+
+    def _try_tick(self) -> None:
+        tick, sup = self.gate.tick, self._sup_ack
+        complete = (tick is not None and self._n_events >= tick.events and sup is not None
+                    and sup[0] >= tick.t - 1e-9 and self._n_frames >= sup[2])
+        tick = self.gate.take(complete)
+        if tick is None:
+            return
+        events, self._held_events = self._held_events, []
+        frames, self._held_frames = self._held_frames, []
+        self._now = tick.t
+        try:
+            for e in events:  # the plant's events of this step first, then the frames
+                self._on_event(e)
+            for f in frames:
+                self._on_frame(f)
+        finally:
+            self._now = None
+        self._ack()
+
+    def _ack(self) -> None:
+        msg = Float64MultiArray(data=[self.gate.handled_t, float(self._n_frames),
+                                      float(self._n_decisions)])
+        msg.layout.dim = [MultiArrayDimension(label=COORDINATOR)]
+        self.ack_pub.publish(msg)
+
     # -- the decision ------------------------------------------------------------------------
     def _decide(self, cap: CapturedY0) -> None:
-        now = now_s(self)
+        now = self.now()
         mask = self.roster.available(now)
         try:
             d = self.coord.decide(cap.y0, mask)
@@ -105,15 +173,14 @@ class CoordinatorNode(Node):
             msg.ta_candidates = [float(v) for v in d.S_hat_all[ok]]
             msg.candidates = [int(v) for v in all_combos(self.model.n_c)[ok].reshape(-1)]
         msg.header.frame_id = "coordinator"
-        self.get_logger().info(
-            f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
-            f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms")
         delay = self.compute_latency.draw(self.rng)
         if delay is None:
             self.get_logger().warning(f"decision {self.decision_id} lost (injected loss)")
             return
         if delay <= 0:
             self._send(msg)
+        elif self._now is not None:  # lockstep: sent now, stamped when the compute is done
+            self._send(msg, self._now + delay)
         else:  # injected compute latency, in sim time
             timer = None
 
@@ -122,16 +189,23 @@ class CoordinatorNode(Node):
                 self.destroy_timer(timer)
             timer = self.create_timer(delay, fire)
         self.capture.rearm()
+        self.get_logger().info(  # after sending: logging is off the critical path
+            f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
+            f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms")
 
-    def _send(self, msg: CoordinationDecision) -> None:
-        stamp = self.get_clock().now().to_msg()
+    def _send(self, msg: CoordinationDecision, at: float | None = None) -> None:
+        if at is None and self._now is not None:
+            at = self._now
+        stamp = self.get_clock().now().to_msg() if at is None else to_stamp(at)
         msg.header.stamp = stamp
-        self.decision_pub.publish(msg)
-        self.last_decision = msg
+        # the commands first: they are on the critical path; the decision is for the record
         for dc, q in zip(msg.dc_ids, msg.q, strict=True):
             cmd = SwitchCommand(decision_id=msg.decision_id, dc_id=dc, q=q)
             cmd.header.stamp, cmd.header.frame_id = stamp, "coordinator"
             self.cmd_pubs[dc].publish(cmd)
+        self._n_decisions += 1
+        self.decision_pub.publish(msg)
+        self.last_decision = msg
 
 
 NODE_CLASS = CoordinatorNode

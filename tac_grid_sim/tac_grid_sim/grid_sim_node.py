@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
 from tac.errors import ConfigError, SimulationError, TacError
 from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
+from tac.runtime.lockstep import PlantBarrier, Tick
 from tac.runtime.plant import PlantRunner, fleet_configs
 from tac_msgs.msg import DcStatus, FaultEvent, PmuSample
 from tac_msgs.srv import InjectFault
@@ -59,8 +61,21 @@ class GridSimNode(Node):
         self._created = time.perf_counter()
         self._wall0, self._sim0, self._steps = time.perf_counter(), self.plant.t, 0
         period = self.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
+        self.barrier: PlantBarrier | None = None
+        self._n_samples = self._n_events = 0
+        self._owed = False  # lockstep: the pacing timer fired while the barrier was closed
+        if p.lockstep:
+            self.barrier = PlantBarrier(list(self.case.dc_ids))
+            self.tick_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_TICK, qos.TICK)
+            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_ACK, self._on_ack, qos.ACK)
+            self._tick_wall = self._last_progress = time.perf_counter()
+            self.create_timer(0.25, self._watchdog)  # wall clock: this node is not on sim time
+            if period == 0.0:
+                period = 0.05  # as fast as the acks allow: they drive the steps, not the timer
         self.timer = self.create_timer(period, self._step)
         self._publish_clock()
+        if self.barrier is not None:
+            self._publish_tick()
         self.get_logger().info(f"grid_sim up: {p.model_dump()}")
 
     # -- inputs ------------------------------------------------------------------------------
@@ -73,6 +88,48 @@ class GridSimNode(Node):
         if self.plant.set_q(msg.dc_id, q):
             self.get_logger().info(f"t={self.plant.t:.3f}s {msg.dc_id} q={q:g} "
                                    f"(decision {msg.decision_id})")
+        if self.barrier is not None:
+            self.barrier.status_heard(msg.dc_id, msg.decision_id)
+            self._maybe_step()
+
+    # -- lockstep ----------------------------------------------------------------------------
+    def _publish_tick(self) -> None:
+        tick = Tick(self.plant.t, self._n_samples, self._n_events)
+        self.tick_pub.publish(Float64MultiArray(data=tick.data()))
+        self._tick_wall = time.perf_counter()
+
+    def _on_ack(self, msg: Float64MultiArray) -> None:
+        role = msg.layout.dim[0].label if msg.layout.dim else ""
+        if not self.barrier.ack(role, list(msg.data)):
+            return self.diag.dropped_message(topics.LOCKSTEP_ACK, f"bad ack from {role!r}")
+        self._maybe_step()
+
+    def _open(self) -> bool:
+        return not self.barrier.blocking(self.plant.t, self._n_samples)
+
+    def _maybe_step(self) -> None:
+        if self._owed and self.started and not self.done and self._open():
+            self._owed = False
+            self._step()
+
+    def _watchdog(self) -> None:
+        """Lockstep, wall clock: republish the tick a peer may have missed; drop silent peers."""
+        if self.done or not self.started:
+            return
+        blocking = self.barrier.blocking(self.plant.t, self._n_samples)
+        if not blocking:
+            return
+        now = time.perf_counter()
+        if now - self._last_progress > self.params.lockstep_timeout_s:
+            self.get_logger().warning(
+                f"lockstep: no ack from {blocking} at t={self.plant.t:.3f}s for "
+                f"{self.params.lockstep_timeout_s:.0f}s; dropped from the barrier (this run is "
+                "no longer guaranteed deterministic)")
+            self.barrier.drop(blocking)
+            self._last_progress = now
+            return self._maybe_step()
+        if now - self._tick_wall > 0.5:
+            self._publish_tick()
 
     def _on_inject(self, req: InjectFault.Request, res: InjectFault.Response):
         p = self.params
@@ -112,7 +169,16 @@ class GridSimNode(Node):
             if not self._graph_ready():
                 return
             self.started = True
-            self._wall0 = time.perf_counter()
+            self._wall0 = self._last_progress = time.perf_counter()
+            if self.barrier is not None:
+                self._publish_tick()
+                self._owed = True
+                return self._maybe_step()
+        if self.barrier is not None:
+            if not self._open():
+                self._owed = True
+                return
+            self._last_progress = time.perf_counter()
         try:
             out = self.plant.step()
         except SimulationError as exc:
@@ -126,14 +192,20 @@ class GridSimNode(Node):
                              fault_time_s=ev.fault.t_fault, clear_time_s=ev.fault.t_clear)
             msg.header.stamp, msg.header.frame_id = to_stamp(ev.t), "grid"
             self.event_pub.publish(msg)
+            self._n_events += 1
             self.get_logger().info(f"t={ev.t:.3f}s fault {'applied' if ev.kind == 0 else 'cleared'}"
                                    f" at bus {ev.bus}")
         for s in out.samples:
             self.pmu_pubs[s.pmu_id].publish(_to_msg(s))
+        self._n_samples += len(out.samples)
         if self._steps % 120 == 0:
             self.diag.ok("stepping", {"t": f"{self.plant.t:.3f}", "rtf": f"{self.rtf():.2f}"})
         if self.plant.t >= self.params.horizon_s - 1e-9:
-            self._finish()
+            return self._finish()
+        if self.barrier is not None:
+            self._publish_tick()
+            if self.params.real_time_factor == 0:
+                self._owed = True  # as fast as possible: the next ack completing steps on
 
     def rtf(self) -> float:
         wall = time.perf_counter() - self._wall0
@@ -146,8 +218,11 @@ class GridSimNode(Node):
         self.get_logger().info(f"horizon reached: t={self.plant.t:.3f}s S={res['S']:.6g} "
                                f"(from t0={res['t0']:.3f}s), real-time factor {self.rtf():.2f}")
         if self.params.result_path:
+            lockstep = None
+            if self.barrier is not None:
+                lockstep = {"dropped": sorted(self.barrier.dropped)}
             write_result(Path(self.params.result_path), res, self.rtf(), failed,
-                         self.case.case_id)
+                         self.case.case_id, lockstep)
 
 
 def _to_msg(s) -> PmuSample:
@@ -158,14 +233,16 @@ def _to_msg(s) -> PmuSample:
     return m
 
 
-def write_result(path: Path, res: dict, rtf: float, failed: str, case_id: str) -> None:
+def write_result(path: Path, res: dict, rtf: float, failed: str, case_id: str,
+                 lockstep: dict | None = None) -> None:
     """The run: E(t) trace (npz) and a JSON summary beside it, written atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, t=res["t"], E=res["E"])
     tmp.replace(path.with_suffix(".npz"))
     summary = {"case": case_id, "S": res["S"], "t0": res["t0"], "q_log": res["q_log"],
-               "events": res["events"], "real_time_factor": rtf, "failed": failed}
+               "events": res["events"], "real_time_factor": rtf, "failed": failed,
+               "lockstep": lockstep}
     tmpj = path.with_suffix(".tmp.json")
     tmpj.write_text(json.dumps(summary, indent=2))
     tmpj.replace(path.with_suffix(".json"))

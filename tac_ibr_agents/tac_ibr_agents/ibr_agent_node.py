@@ -6,9 +6,12 @@ from __future__ import annotations
 import math
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from tac.runtime import AgentCore, Command
+from tac.runtime.lockstep import NO_DUE, TOL, Tick, TickGate, agent_role
 from tac_msgs.msg import DcStatus, SwitchCommand
 from tac_msgs.srv import SetInService
 from tac_ros import qos, topics
@@ -16,8 +19,6 @@ from tac_ros.convert import now_s, to_seconds
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import IbrAgentParams, latency
-
-STEP_S = 0.001  # how often due commands are checked (sim s); /clock granularity bounds it anyway
 
 
 class IbrAgentNode(Node):
@@ -30,11 +31,34 @@ class IbrAgentNode(Node):
         self.status_pub = self.create_publisher(DcStatus, topics.dc_status(p.dc_id), qos.RELIABLE)
         self.create_subscription(SwitchCommand, topics.q_cmd(p.dc_id), self._on_cmd, qos.RELIABLE)
         self.create_service(SetInService, topics.set_in_service(p.dc_id), self._on_set_in_service)
-        self.create_timer(STEP_S, self._step)
         self.create_timer(p.heartbeat_period_s, self._publish_status)
+        # the heartbeat runs on sim time, which stands still until the plant steps, and the plant
+        # waits to hear every agent before it steps: say hello on the steady clock until then
+        self._hello = self.create_timer(0.25, self._say_hello,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._due_timer = None  # one-shot, at the next command's due time (no polling)
+        self.gate: TickGate | None = None
+        self._n_cmds = 0
+        if p.lockstep:  # commands are applied on the plant's ticks, at stamp + latency
+            self.gate = TickGate()
+            self.ack_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_ACK, qos.ACK)
+            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_TICK, self._on_tick,
+                                     qos.TICK)
         self.get_logger().info(f"ibr_agent up: {p.model_dump()}")
 
+    def _say_hello(self) -> None:
+        if self.get_clock().now().nanoseconds > 0 and self._hello is not None:
+            self.destroy_timer(self._hello)  # sim time runs: the heartbeat has taken over
+            self._hello = None
+            return
+        self._publish_status()
+
     def _on_cmd(self, msg: SwitchCommand) -> None:
+        self._n_cmds += 1  # lockstep: every message counts (the coordinator counts what it sent)
+        self._command(msg)
+        self._step()
+
+    def _command(self, msg: SwitchCommand) -> None:
         topic = topics.q_cmd(self.params.dc_id)
         if msg.dc_id != self.params.dc_id:
             return self.diag.dropped_message(topic, f"dc_id {msg.dc_id!r} is not {self.params.dc_id!r}")
@@ -42,14 +66,49 @@ class IbrAgentNode(Node):
             return self.diag.dropped_message(topic, f"q={msg.q!r} is not 0 or 1")
         now = now_s(self)
         stamp = to_seconds(msg.header.stamp) or now
+        if self.gate is not None:
+            now = stamp  # lockstep: due exactly at stamp + latency, whatever this clock reads
         if not self.core.command(Command(msg.decision_id, msg.q, stamp), now):
             why = "out of service" if not self.core.in_service else "lost (injected loss)"
             self.get_logger().info(f"command {msg.decision_id} not applied: {why}")
-        self._step()
 
     def _step(self) -> None:
+        if self.gate is not None:
+            if self.gate.handled_t is not None and self.core.step(self.gate.handled_t + TOL):
+                self._publish_status()
+            return self._ack()
         if self.core.step(now_s(self)):
             self._publish_status()
+        self._arm()
+
+    def _arm(self) -> None:
+        """One-shot timer at the next due command (node clock: sim time when use_sim_time)."""
+        if self._due_timer is not None:
+            self.destroy_timer(self._due_timer)
+            self._due_timer = None
+        due = self.core.queue.next_due()
+        if due is not None:
+            self._due_timer = self.create_timer(max(due - now_s(self), 1e-6), self._step)
+
+    # -- lockstep ----------------------------------------------------------------------------
+    def _on_tick(self, msg: Float64MultiArray) -> None:
+        tick = Tick.parse(msg.data)
+        if tick is None:
+            return self.diag.dropped_message(topics.LOCKSTEP_TICK, "malformed tick")
+        if self.gate.offer(tick):
+            return self._ack()
+        self.gate.take(True)
+        self._step()
+
+    def _ack(self) -> None:
+        if self.gate.handled_t is None:
+            return
+        due = self.core.queue.next_due()
+        msg = Float64MultiArray(data=[self.gate.handled_t, float(self._n_cmds),
+                                      float(self.core.decision_id),
+                                      NO_DUE if due is None else due])
+        msg.layout.dim = [MultiArrayDimension(label=agent_role(self.params.dc_id))]
+        self.ack_pub.publish(msg)
 
     def _on_set_in_service(self, req: SetInService.Request, res: SetInService.Response):
         self.core.set_in_service(bool(req.in_service))

@@ -8,8 +8,7 @@ import torch
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
-from tac.grid.batch import BatchPlant, run_events
-from tac.grid.batch import plantdata
+from tac.grid.batch import BatchPlant, plantdata, run_events
 from tac.grid.batch.integrate import Stepper
 from tac.grid.engine import make_engine, total_action_batch
 from tac.grid.fault import Fault
