@@ -51,6 +51,24 @@ def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: fl
     return rec.count
 
 
+def _plant_engine(spec) -> str:
+    """The engine the graph's grid_sim runs (its overrides, else its params file, else andes)."""
+    from tac.config import read_yaml
+
+    for n in spec.nodes:
+        if n.package == "tac_grid_sim":
+            if "engine" in n.overrides:
+                return str(n.overrides["engine"])
+            if n.params:
+                path = repo_root() / n.params if not Path(n.params).is_absolute() else Path(n.params)
+                doc = read_yaml(path, "grid_sim parameters") or {}
+                for v in doc.values():
+                    eng = (v or {}).get("ros__parameters", {}).get("engine")
+                    if eng:
+                        return str(eng)
+    return "andes"
+
+
 def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon: float,
                     rtf: float, timeout: float, verbose: bool = False, extra=None) -> dict:
     """One closed-loop run of the graph (separate processes, sim time) with a bag; returns the
@@ -124,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
           f"(estimated S {decision.ta_chosen:.4g} vs all off {decision.ta_all_off:.4g}, "
           f"{decision.inference_time_s * 1e3:.2f} ms), applied at t={t_switch:.3f}s")
     fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
-    schemes = counterfactuals(case, None, fault, chosen, t_switch, args.horizon, best=args.best)
+    schemes = counterfactuals(case, None, fault, chosen, t_switch, args.horizon, best=args.best,
+                              engine=_plant_engine(spec))
     S_loop = float(summary["S"])
     S_none = schemes[0].S
     rows = [("DIC closed loop (this run)", chosen, S_loop)] + [(s.name, s.q, s.S) for s in schemes]

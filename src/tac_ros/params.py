@@ -4,6 +4,8 @@ ros__parameters instances of it, validated by the same model."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +23,9 @@ class NodeParams(BaseModel):
 class GridSimParams(NodeParams):
     case: str = Field("kundur", description="case name or path (config/cases/<name>.yaml)")
     operating_condition: str = Field("", description="named OC of the case; empty = base")
-    engine: str = Field("andes", description="simulation engine: andes")
+    engine: Literal["andes", "batch"] = Field(
+        "andes", description="simulation engine: andes (reference) | batch (tac.grid.batch, the "
+        "engine the WECC-179 data set and model come from)")
     step_s: float = Field(0.0, ge=0, description="plant step, sim s; 0 = the case integration step "
                           "(keeps online y0 identical to the data set's)")
     real_time_factor: float = Field(1.0, ge=0, description="1 = wall-clock pace, >1 faster, 0 = max")

@@ -26,7 +26,7 @@ def fixed_set(case) -> np.ndarray:
 
 
 def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: float,
-                    best: bool = False) -> list[SchemeResult]:
+                    best: bool = False, engine: str = "andes") -> list[SchemeResult]:
     """S and E(t) of no DC, the fixed set and `chosen`, switched at `t_switch`, each simulated
     on the graph plant's stepping path (tac.runtime.plant.simulate_scheme); with `best`, every
     combination is simulated and the best one added."""
@@ -36,7 +36,7 @@ def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: floa
     n_c = len(case.dc_ids)
     named = {"no DC": np.zeros(n_c, np.uint8), "fixed set": fixed_set(case),
              "DIC (offline re-run)": np.asarray(chosen, np.uint8)}
-    engine = make_engine("andes", case, oc)
+    engine = make_engine(engine, case, oc)  # the graph plant's engine
     cache: dict[tuple, SchemeResult] = {}
 
     def run(name, q):

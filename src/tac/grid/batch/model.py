@@ -103,6 +103,7 @@ class BatchModel:
         self.pos_of = {k: i for i, k in enumerate(self.keys)}
         self.x0 = [t(pd.dev[m].v[s][:, None]) for m, s in self.keys]
         self.n_state = sum(pd.dev[m].n for m, _ in self.keys)
+        self.ibr_iters = 2  # fixed-point passes for the converter currents (see network)
         self._blocks()
         self._network()
         self._limits()
@@ -244,7 +245,8 @@ class BatchModel:
             x[i] = _clip(x[i], lo, hi)
 
     # -- the right-hand side ----------------------------------------------------------------------
-    def network(self, x, fault: dict | None, v_guess=None, iters: int = 3, full: bool = False):
+    def network(self, x, fault: dict | None, v_guess=None, iters: int | None = None,
+                full: bool = False):
         """Bus voltages at the observed buses ``[B, n_obs]`` (complex) and the IBR currents."""
         p = self.p["GENROU"]
         G = lambda s: self.get(x, "GENROU", s)  # noqa: E731
@@ -262,7 +264,7 @@ class BatchModel:
             S0, S1 = self.get(x, "REGCA1", "S0_y"), self.get(x, "REGCA1", "S1_y")
             B = S0.shape[1]
             Vi = v_guess if v_guess is not None else self.V0_obs[self.i_pos].expand(-1, B)
-            for _ in range(iters):
+            for _ in range(self.ibr_iters if iters is None else iters):
                 It = I_inj + self.Ci @ self._ibr_current(r, S0, S1, Vi)
                 Vinj = self.Zii @ It
                 if fault is not None:
@@ -295,7 +297,6 @@ class BatchModel:
         B = x[0].shape[1]
         V, E, psi2d, psi2q, rot = self.network(x, fault, v_guess)
         dx = [None] * len(self.keys)
-        vm = V.abs()
         # --- GENROU stator (ANDES GENROU, Flux0) ---
         p = self.p["GENROU"]
         G = lambda s: self.get(x, "GENROU", s)  # noqa: E731
@@ -311,7 +312,7 @@ class BatchModel:
                          torch.zeros_like(psi2))
         XadIfd = e1q + (p.xd - p.xd1) * (p.gd1 * Id - p.gd2 * e2d + p.gd2 * e1q) + Se * psi2d
         XaqI1q = e1d + (p.xq - p.xq1) * (p.gq2 * e1d - p.gq2 * e2q - p.gq1 * Iq) + Se * psi2q * p.gqd
-        vgen = vm[self.g_pos]
+        vgen = Vg.abs()
         # --- BusFreq: f = 1 + iwn * d/dt(lagged angle) ---
         b = self.p["BusFreq"]
         Ly, Wx = self.get(x, "BusFreq", "L_y"), self.get(x, "BusFreq", "WO_x")
@@ -357,7 +358,7 @@ class BatchModel:
             S = lambda s: self.get(x, "ST2CUT", s)  # noqa: E731
             m = self.pss_mode
             f_pss = f_bf[self.idx["ST2CUT"]["busfreq"]]
-            v_pss = vm[self.pss_vpos]
+            v_pss = V[self.pss_vpos].abs()
             sig = (m[1] * (omega[syn] - 1) + m[2] * (f_pss - 1) + m[3] * te[syn] / s_.SnSb
                    + m[4] * (tm[syn] - s_.tm0) + m[5] * v_pss)
             y1, d1 = l1(S("L1_y"), s_.K1 * sig)
@@ -476,7 +477,7 @@ class BatchModel:
         # --- IBRDC -> REECA1 -> REGCA1 ---
         if "REECA1" in self.p:
             r = self.p["REECA1"]
-            vibr = vm[self.i_pos]
+            vibr = V[self.i_pos].abs()
             Pref = r.Pref0.expand(-1, B)
             if "IBRDC" in self.p:
                 c, (ll1, ll2) = self.p["IBRDC"], self.blk["IBRDC"]
@@ -533,4 +534,4 @@ class BatchModel:
             dx[self.pos_of[("REGCA1", "S1_y")]] = dS1
         if not want:
             return dx, V
-        return dx, V, {"omega": omega, "f_bf": f_bf, "vm": vm, "te": te, "tm": tm, "vf": vf}
+        return dx, V, {"omega": omega, "f_bf": f_bf, "te": te, "tm": tm, "vf": vf}
