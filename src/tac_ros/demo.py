@@ -164,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
 def register(cli) -> None:
     p = cli.command("demo", help="The main job: the graph in closed loop on one fault, with a "
                     "report, a plot and a bag.", func=run)
-    p.add_argument("--case", default="kundur", help="case with a shipped model (default kundur)")
+    p.add_argument("--case", default="wecc179",
+                   help="case with a shipped model: wecc179 (default, the paper's wNAPS) or kundur")
     p.add_argument("--graph", help="graph file (default config/graph/<case>.yaml)")
     p.add_argument("--model", help="surrogate folder (default models/<case>/default)")
     p.add_argument("--fault-bus", type=int, default=0, help="default: the graph's, else the case's first")

@@ -336,10 +336,16 @@ def ensure_mbc(ctx: Context, keys: list[tuple[str, int]]) -> None:
         if ctx.event(oc, bus).event_id not in ctx.mbc_rows:
             todo.setdefault(oc, []).append(bus)
     for oc, buses in todo.items():
-        rows = compare_with_dataset(ctx.cfg.data, ocs=[oc], faults=buses, statuses=False,
-                                    progress=ctx.cfg.progress)
-        for r in rows:
-            ctx.mbc_rows[ctx.event(r["oc"], r["fault_bus"]).event_id] = r
+        for bus in buses:  # one at a time: MBC's x0 comes from ANDES, which may fail an event
+            try:
+                rows = compare_with_dataset(ctx.cfg.data, ocs=[oc], faults=[bus],
+                                            statuses=False, progress=ctx.cfg.progress)
+            except TacError as exc:
+                print(f"MBC: {oc} fault {bus}: no pick ({exc})", flush=True)
+                ctx.mbc_rows[ctx.event(oc, bus).event_id] = {"failed": str(exc)}
+                continue
+            for r in rows:
+                ctx.mbc_rows[ctx.event(r["oc"], r["fault_bus"]).event_id] = r
         path.write_text(json.dumps({"case_hash": ctx.case.hash, "data": str(ctx.cfg.data),
                                     "rows": ctx.mbc_rows}, indent=1))
 
@@ -351,7 +357,7 @@ def scheme_row(ctx: Context, ev: EventView) -> dict:
     codes = {"no DC": 0, "fixed set": ctx.fixed_code, "DIC": d.code,
              "best": int(np.nanargmin(S))}
     mbc = ctx.mbc_rows.get(ev.event_id)
-    if mbc is not None:
+    if mbc is not None and "mbc" in mbc:
         codes["MBC"] = int(mbc["mbc"])
     S_of = {k: float(S[c]) for k, c in codes.items()}
     red = {k: float(100 * (1 - v / S_of["no DC"])) for k, v in S_of.items()}
