@@ -4,10 +4,8 @@ ros__parameters instances of it, validated by the same model."""
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError

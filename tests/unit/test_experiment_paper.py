@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,12 +23,23 @@ from tac.experiments.paper import (
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "data" / "kundur"
-MODEL = REPO / "models" / "kundur" / "default"
+MODEL = REPO / "models" / "kundur" / "default"  # shipped, trained on the Kundur case
+if not (DATA / "dataset.json").is_file() or os.environ.get("TAC_TEST_FRESH_DATA"):
+    # a clean clone has no data/ (git-ignored): a small Kundur data set of the same case, made
+    # here with the batch engine (6 OCs x 6 faults x 8 combinations, ~1 min)
+    DATA = Path(tempfile.gettempdir()) / f"tac-test-kundur-{os.getpid()}"
 
-pytestmark = pytest.mark.skipif(
-    not (DATA / "dataset.json").is_file() or not (MODEL / "model.json").is_file(),
-    reason="needs data/kundur and models/kundur/default",
-)
+
+@pytest.fixture(scope="module", autouse=True)
+def _dataset():
+    if not (DATA / "dataset.json").is_file():
+        from tac.data.generate import generate
+        from tac.grid.case import load_case
+
+        case = load_case("kundur")
+        ocs = [case.oc(n) for n in ("OC1", "OC2", "OC3", "OC6", "OC9", "OC10")]
+        generate(case, str(DATA), ocs, list(case.fault_buses), progress=False, engine="batch")
+    yield
 
 
 def _cfg(out: Path, **kw) -> PaperConfig:
@@ -91,7 +104,7 @@ def test_table_best_is_lowest_and_dic_is_dataset_S_of_its_pick(report_af):
         assert r["reduction_pct"]["DIC"] == pytest.approx(
             100 * (1 - S[r["codes"]["DIC"]] / S[0]))
     s = a["summary_all"]
-    assert s["n"] == 78 and 0 <= s["dic_top1"] <= s["n"]
+    assert s["n"] == len(Dataset.open(DATA).event_ids()) and 0 <= s["dic_top1"] <= s["n"]
     assert "mean_red_MBC" not in s
 
 
