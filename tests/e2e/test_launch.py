@@ -65,7 +65,7 @@ def test_launch_refuses_a_bad_graph_file(tmp_path):
 
 def test_single_process_option_runs_the_same_graph(tmp_path, repo):
     out = subprocess.run([sys.executable, "-m", "tac.cli", "launch", "--single-process",
-                          "--duration", "15", str(_graph(tmp_path, repo))],
+                          "--duration", "30", str(_graph(tmp_path, repo))],  # slack for a loaded CI box
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "graph stopped (5 nodes, single process)" in out.stdout

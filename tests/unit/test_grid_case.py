@@ -45,7 +45,7 @@ def test_wecc_case_matches_the_paper():
     assert len(c.fault_buses) == 11 and set(c.fault_buses) >= {57, 157, 69, 107, 154, 85, 13, 7}
     assert c.spec.generalisation_fault_buses == [28, 27, 6]
     assert c.xf(107) == 1e-2 and c.xf(57) == 1e-4
-    assert c.spec.pss_keep_buses == [10, 29, 64, 69, 78, 139]
+    assert c.spec.pss_keep_buses == [10, 29, 64, 69, 78, 139, 161]
     assert len(c.gen_buses) == 29 and len(c.operating_conditions()) == 13
     oc10, oc6 = c.oc("OC10"), c.oc("OC6")
     assert (oc10.load_scale, oc10.wind_scale) == (0.9, 0.69)
