@@ -703,7 +703,9 @@ def _corridor_model(ctx: Context, train_faults: list[int]):
               for j, i in enumerate(rest)]
     return model, {"train_faults": train_faults, "n_train_events": len(idx),
                    "epochs": cfg.epochs,
-                   "mean_spearman_other_dataset_faults": float(np.mean(sp)) if sp else None}
+                   # nanmean: an event whose TA does not depend on the DCs (no wind) has none
+                   "mean_spearman_other_dataset_faults":
+                       float(np.nanmean(sp)) if np.isfinite(sp).any() else None}
 
 
 def section_c(ctx: Context) -> dict:
@@ -1112,6 +1114,10 @@ def section_g(results: dict, info: dict) -> dict:
              "PowerFactory. Absolute TA values are not comparable (different machine data, "
              "inertia base, horizon and step size); reductions in % and orderings are.")
     st = info["model_structure"]
+    members = st.get("members")
+    if isinstance(members, list) and members:  # an ensemble: its size and one member's shape
+        st = {"kind": f"ensemble of {len(members)}", **{k: v for k, v in members[0].items()
+                                                       if k != "kind"}}
     net = ", ".join(f"{k} {v}" for k, v in st.items() if k not in ("n_features", "n_c"))
     B.append(f"**Approximator.** Ours: {net} ({info['model_params']} "
              "parameters, log-TA target + listwise ranking loss, Adam); the paper: an MLP of "
