@@ -80,6 +80,27 @@ def base_power_flow(case: Case) -> dict:
     return out
 
 
+def line_flows_mw(ss, lines: dict[str, list[tuple[int, bool]]], vm, va) -> dict[str, float]:
+    """P (MW) of each named line (all circuits, from its first bus) by ANDES's Line equations,
+    from bus voltage magnitudes / angles indexed by bus number (``vm[b]``, ``va[b]``)."""
+    L = ss.Line
+    b1, b2 = L.bus1.v, L.bus2.v
+    out = {}
+    for name, rows in lines.items():
+        tot = 0.0
+        for uid, fwd in rows:
+            u = L.ue.v[uid] if hasattr(L, "ue") else L.u.v[uid]
+            v1, v2 = vm[int(b1[uid])], vm[int(b2[uid])]
+            gh, ghk, bhk = L.gh.v[uid], L.ghk.v[uid], L.bhk.v[uid]
+            itap, itap2 = L.itap.v[uid], L.itap2.v[uid]
+            d = va[int(b1[uid])] - va[int(b2[uid])] - L.phi.v[uid]
+            p1 = v1**2 * (gh + ghk) * itap2 - v1 * v2 * (ghk * math.cos(d) + bhk * math.sin(d)) * itap
+            p2 = v2**2 * (gh + ghk) - v1 * v2 * (ghk * math.cos(d) - bhk * math.sin(d)) * itap
+            tot += u * (p1 if fwd else p2)
+        out[name] = tot * ss.config.mva
+    return out
+
+
 class AndesEngine(Engine):
     def __init__(
         self,
@@ -237,8 +258,6 @@ class AndesEngine(Engine):
         self._bus_uid = {int(b): i for i, b in enumerate(ss.Bus.idx.v)}
         self._vm_addr = {b: int(ss.Bus.v.a[u]) for b, u in self._bus_uid.items()}
         self._va_addr = {b: int(ss.Bus.a.a[u]) for b, u in self._bus_uid.items()}
-        self._l_b1 = [int(b) for b in ss.Line.bus1.v]
-        self._l_b2 = [int(b) for b in ss.Line.bus2.v]
         self._lines = self._line_table(case.tie_lines + list(sp.metered_lines))
         self._active_fault: int | None = None
         self.reset()
@@ -474,22 +493,9 @@ class AndesEngine(Engine):
         )
 
     def _line_flows(self, y: np.ndarray) -> dict[str, float]:
-        L = self.ss.Line
-        out = {}
-        for name, rows in self._lines.items():
-            tot = 0.0
-            for uid, fwd in rows:
-                u = L.ue.v[uid] if hasattr(L, "ue") else L.u.v[uid]
-                v1, v2 = y[self._vm_addr[self._l_b1[uid]]], y[self._vm_addr[self._l_b2[uid]]]
-                a1, a2 = y[self._va_addr[self._l_b1[uid]]], y[self._va_addr[self._l_b2[uid]]]
-                gh, ghk, bhk = L.gh.v[uid], L.ghk.v[uid], L.bhk.v[uid]
-                itap, itap2, phi = L.itap.v[uid], L.itap2.v[uid], L.phi.v[uid]
-                d = a1 - a2 - phi
-                p1 = v1**2 * (gh + ghk) * itap2 - v1 * v2 * (ghk * math.cos(d) + bhk * math.sin(d)) * itap
-                p2 = v2**2 * (gh + ghk) - v1 * v2 * (ghk * math.cos(d) - bhk * math.sin(d)) * itap
-                tot += u * (p1 if fwd else p2)
-            out[name] = tot * self.ss.config.mva
-        return out
+        vm = {b: y[a] for b, a in self._vm_addr.items()}
+        va = {b: y[a] for b, a in self._va_addr.items()}
+        return line_flows_mw(self.ss, self._lines, vm, va)
 
     def speed_trace(self) -> tuple[np.ndarray, np.ndarray]:
         ts = self.ss.dae.ts

@@ -172,7 +172,9 @@ def total_action_batch(
         )
     n_c = len(case.dc_ids)
     combos = all_combos(n_c) if combos is None else np.asarray(combos, np.uint8).reshape(-1, n_c)
-    if engine == "batch" or type(engine).__name__ == "BatchEngine":
+    from tac.grid.batch.engine import BatchEngine
+
+    if engine == "batch" or isinstance(engine, BatchEngine):
         # every combination in one batched integration (tac.grid.batch)
         from tac.grid.batch.run import BatchPlant, run_events
 

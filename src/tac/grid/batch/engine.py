@@ -13,9 +13,9 @@ import numpy as np
 import torch
 
 from tac.errors import SimulationError
+from tac.grid.andes_engine import line_flows_mw
 from tac.grid.batch.integrate import Stepper
 from tac.grid.batch.run import DEFAULT_H, BatchPlant
-from tac.grid.case import _parse_line
 from tac.grid.engine import Engine, Measurements
 from tac.grid.fault import Fault
 
@@ -35,21 +35,6 @@ class BatchEngine(Engine):
         self._bf_of_bus = {}
         for k, uid in enumerate(bf_bus):
             self._bf_of_bus.setdefault(self.m.pd.bus_idx[uid], k)
-        L = ss.Line
-        self._lines = {}
-        names = list(self.case.tie_lines) + list(self.case.spec.metered_lines)
-        b1, b2 = [int(b) for b in L.bus1.v], [int(b) for b in L.bus2.v]
-        for name in names:
-            a, b = _parse_line(name)
-            rows = [(u, True) for u in range(L.n) if (b1[u], b2[u]) == (a, b)]
-            rows += [(u, False) for u in range(L.n) if (b1[u], b2[u]) == (b, a)]
-            if not rows:
-                raise SimulationError(f"case {self.case.case_id}: line {name} not in the network")
-            self._lines[name] = rows
-        self._L = {k: np.asarray(getattr(L, k).v, float) for k in
-                   ("gh", "ghk", "bhk", "itap", "itap2", "phi", "u")}
-        self._l1 = [self.m.pd.bus_uid(b) for b in b1]
-        self._l2 = [self.m.pd.bus_uid(b) for b in b2]
         self.reset()
 
     # -- Engine API ---------------------------------------------------------------------------------
@@ -152,33 +137,18 @@ class BatchEngine(Engine):
         self._va = va
         vm = np.abs(V)
         buses = m.pd.bus_idx
+        bus_vm = {bus: float(vm[i]) for i, bus in enumerate(buses)}
+        bus_va = {bus: float(va[i]) for i, bus in enumerate(buses)}
+        andes = self.plant.andes  # its line table (tie + metered lines) and Line equations
         return Measurements(
             t=self.t,
             bus_freq_hz=freq,
-            bus_vm={bus: float(vm[i]) for i, bus in enumerate(buses)},
-            bus_va={bus: float(va[i]) for i, bus in enumerate(buses)},
-            line_p_mw=self._line_flows(vm, va),
+            bus_vm=bus_vm,
+            bus_va=bus_va,
+            line_p_mw=line_flows_mw(andes.ss, andes._lines, bus_vm, bus_va),
             machine_speed=self._omega(),
             machine_H=self._H.copy(),
         )
-
-    def _line_flows(self, vm: np.ndarray, va: np.ndarray) -> dict[str, float]:
-        L, out = self._L, {}
-        for name, rows in self._lines.items():
-            tot = 0.0
-            for uid, fwd in rows:
-                v1, v2 = vm[self._l1[uid]], vm[self._l2[uid]]
-                d = va[self._l1[uid]] - va[self._l2[uid]] - L["phi"][uid]
-                gh, ghk, bhk = L["gh"][uid], L["ghk"][uid], L["bhk"][uid]
-                if fwd:
-                    p = v1**2 * (gh + ghk) * L["itap2"][uid] - v1 * v2 * (
-                        ghk * math.cos(d) + bhk * math.sin(d)) * L["itap"][uid]
-                else:
-                    p = v2**2 * (gh + ghk) - v1 * v2 * (
-                        ghk * math.cos(d) - bhk * math.sin(d)) * L["itap"][uid]
-                tot += L["u"][uid] * p
-            out[name] = tot * self.plant.andes.ss.config.mva
-        return out
 
     def speed_trace(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self._trace_t), np.stack(self._trace_w)

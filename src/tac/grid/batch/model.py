@@ -290,7 +290,7 @@ class BatchModel:
         iq = torch.maximum(S1 - hvg, r.Iolim)
         return torch.complex(S0 * lvg, -iq) * (Vi / v)
 
-    def rhs(self, x, q, fault, a_ref, ref_conj, v_guess=None, want: bool = False):
+    def rhs(self, x, q, fault, a_ref, ref_conj, v_guess=None):
         """dx/dt (a list like ``x``); ``q`` ``[n_dc, B]``; ``a_ref`` ``[n_bf, B]``: unwrapped
         angles of the BusFreq buses at the start of the step and ``ref_conj = exp(-j a_ref)``
         (BusFreq differentiates the angle)."""
@@ -532,6 +532,4 @@ class BatchModel:
             dS0[reg], dS1[reg] = d0, d1
             dx[self.pos_of[("REGCA1", "S0_y")]] = dS0
             dx[self.pos_of[("REGCA1", "S1_y")]] = dS1
-        if not want:
-            return dx, V
-        return dx, V, {"omega": omega, "f_bf": f_bf, "te": te, "tm": tm, "vf": vf}
+        return dx, V
