@@ -12,7 +12,7 @@ ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hid
 # tac data generate --case wecc179 --out $D --engine batch
 # 1. model selection: 3-fold CV grouped by OC on the training OCs (OC6, OC10 held out); the
 #    config with the best CV Spearman (w64, enc 128x2, 600 epochs: 0.9825) is the one used below
-tac train --data $D --out /tmp/wecc179-cv --split "ocs:OC6,OC10" --arch structured --width 32 64 \
+tac train --data $D --out runs/wecc179-cv --split "ocs:OC6,OC10" --arch structured --width 32 64 \
   --enc-hidden 64x2 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 \
   --folds 3 --group-by oc --threads 1 --quiet
 # 2. that config as a 5-seed ensemble on the held-out-OC split, then on every event (shipped)

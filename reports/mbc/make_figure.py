@@ -1,6 +1,6 @@
 """reports/mbc/mbc_vs_sim.png: nonlinear E(t) (ANDES) against the linear E(t) behind eq. 3.
 
-    cd /work/main && source env.sh && python reports/mbc/make_figure.py
+    source env.sh && python reports/mbc/make_figure.py    # from the repository root
 """
 
 from pathlib import Path

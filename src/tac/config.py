@@ -48,3 +48,15 @@ def parse_config(model: type[M], data: Any, source: str = "", prefix: str = "") 
         return model.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source, prefix)) from None
+
+
+def shown_path(path: str | Path) -> str:
+    """``path`` as a committed report shows it: relative to the repository (or the working
+    directory) when inside it, so that no report carries the absolute paths of its machine."""
+    from tac.grid.case import config_dir
+
+    p = Path(path).resolve()
+    for base in (config_dir().resolve().parent, Path.cwd().resolve()):
+        if p.is_relative_to(base):
+            return str(p.relative_to(base)) or "."
+    return str(path)

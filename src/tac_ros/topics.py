@@ -1,4 +1,4 @@
-"""Topic and service names of the graph (DESIGN.md section 3), in one place."""
+"""Topic and service names of the graph (docs/DESIGN.md, data flow), in one place."""
 
 CLOCK = "/clock"
 EVENTS = "/grid/events"

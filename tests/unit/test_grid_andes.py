@@ -128,3 +128,21 @@ def test_eigenvalues_see_the_dc_switch(case, eng):
     z1 = inter_area(eng.eigen())
     eng.reset()
     assert 0.0 < z0 < 0.05 and z1 > z0 + 0.005
+
+
+def test_wecc_known_init_offsets_give_one_info_line_and_others_fail_loudly(caplog, capfd):
+    import logging
+
+    from tac.errors import SimulationError
+    from tac.grid.case import Case
+
+    wecc = load_case("wecc179")
+    with caplog.at_level(logging.INFO, logger="tac.grid.andes_engine"):
+        make_engine("andes", wecc)
+    err = capfd.readouterr().err
+    assert "Initialization FAILED" not in err and "nonzero residuals" not in err
+    lines = [r.getMessage() for r in caplog.records if "residuals ignored" in r.getMessage()]
+    assert len(lines) == 1 and "sig IEEEST x4" in lines[0] and "IN ST2CUT x1" in lines[0]
+    strict = Case(wecc.spec.model_copy(update={"init_ignore": ["sig IEEEST"]}), wecc.path)
+    with pytest.raises(SimulationError, match=r"(?s)IN ST2CUT 20=.*ANDES said:"):
+        make_engine("andes", strict)

@@ -20,6 +20,7 @@ import numpy as np
 
 from tac.data.dataset import Dataset, DatasetMeta, Event
 from tac.errors import TacError
+from tac.grid import andes_codegen
 from tac.grid.case import Case, load_case
 from tac.grid.fault import Fault
 from tac.grid.oc import OperatingCondition
@@ -207,7 +208,7 @@ def generate(
     }
     if not todo:
         return summary
-    _prepare_codegen(case)
+    andes_codegen.ensure_code()  # once in the parent (under a lock), so workers find it ready
     t0 = time.time()
     bar = tqdm(total=len(todo), desc=f"{case.case_id} events", unit="ev", disable=not progress)
 
@@ -264,15 +265,3 @@ def generate(
             cluster.close()
     summary["wall_s"] = time.time() - t0
     return summary
-
-
-def _prepare_codegen(case: Case) -> None:
-    """Generate ANDES code (the IBRDC device) once in the parent, so that workers don't race."""
-    import andes
-
-    from tac.grid.andes_dc import register
-    from tac.grid.case import andes_case_path
-
-    register()
-    andes.config_logger(40)
-    andes.load(str(andes_case_path(case.spec.andes_case)), no_output=True, default_config=True)

@@ -51,7 +51,7 @@ SECTION_TITLES = {
 }
 SCHEMES = ("no DC", "fixed set", "DIC", "MBC", "best")
 
-# The paper's numbers (../shared/PAPER.md, paper.tex), WECC/wNAPS in PowerFactory.
+# The paper's numbers (docs/PAPER.md), WECC/wNAPS in PowerFactory.
 PAPER = {
     "ta": {  # fault bus -> scheme -> (TA, reduction % vs no DC)
         157: {"no DC": (1.241, 0.0), "fixed set": (0.998, 19.6), "DIC": (0.328, 73.5),
@@ -1259,7 +1259,7 @@ def write_readme(ctx: Context) -> Path:
     L = [f"# The paper's experiments on {info['case']}", "",
          "Reproduction of the experiments of Zelaya-Arrazabal et al., *Coordination of Damping "
          "Controllers: A Novel Data-Informed Approach for Adaptability*, on our system, with the "
-         "paper's numbers beside ours (theirs: PowerFactory, wNAPS; see ../shared/PAPER.md).", "",
+         "paper's numbers beside ours (theirs: PowerFactory, wNAPS; see docs/PAPER.md).", "",
          f"- case `{info['case']}` (hash {info['case_hash'][:12]}), DCs {info['dc_ids']}, fixed set "
          f"{info['fixed_set']}", f"- dataset `{info['data']}`: {info['n_events']} events x "
          f"{info['n_combos']} combinations, engine {info['engine']}, t_a = {info['t_switch']} s, "

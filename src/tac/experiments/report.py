@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tac.config import shown_path
+
 
 def _normalised(t, E, t0):
     E0 = float(np.interp(t0, t, E))
@@ -60,5 +62,6 @@ def write_report(path: Path, case, fault, decision, rows, png: Path, bag: Path, 
         lines.append(f"| {name} | {''.join(str(int(v)) for v in q)} | {S:.5g} | "
                      f"{100 * (1 - S / S_none):.1f} % |")
     lines += ["", f"![E(t)/E(t0)]({png.name})", "",
-              f"Bag (MCAP, rosbag2): `{bag}`; replay with `tac bag play {bag}`.", ""]
+              f"Bag (MCAP, rosbag2): `{shown_path(bag)}`; replay with `tac bag play "
+              f"{shown_path(bag)}`.", ""]
     Path(path).write_text("\n".join(lines))

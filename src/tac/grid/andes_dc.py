@@ -11,8 +11,8 @@ DAE picks it up at the next step. The sign makes ``K > 0`` a damping gain: the I
 power while its (washed-out) input frequency is high.
 
 Registered with ANDES as the module ``andes.models.tacdc`` (see :func:`register`), which is the
-documented way to add a model (``andes.models.file_classes``). ANDES generates code for it under
-``~/.andes`` on first use (``andes prepare`` is run automatically by :func:`register`).
+documented way to add a model (``andes.models.file_classes``). Its generated code is made by
+:mod:`tac.grid.andes_codegen` (set-up, or the first load, under a lock), never lazily by ANDES.
 """
 
 from __future__ import annotations

@@ -19,7 +19,8 @@ import math
 import numpy as np
 
 from tac.errors import ConfigError, SimulationError
-from tac.grid.andes_dc import MODEL_NAME, register
+from tac.grid import andes_codegen
+from tac.grid.andes_dc import MODEL_NAME
 from tac.grid.case import Case, _parse_line, andes_case_path
 from tac.grid.engine import Engine, Measurements
 from tac.grid.fault import Fault
@@ -27,21 +28,60 @@ from tac.grid.oc import OperatingCondition
 
 FAR = 1.0e4  # "never" for dormant fault devices
 PSS_MODELS = ("IEEEST", "ST2CUT")
+log = logging.getLogger(__name__)
 _BASE_PF: dict[str, dict] = {}
 
 
-def _quiet() -> None:
-    import andes
-
-    andes.config_logger(40)
-    logging.getLogger("andes").setLevel(logging.ERROR)
-
-
 def _load(case: Case):
-    import andes
+    return andes_codegen.load(andes_case_path(case.spec.andes_case), setup=False)
 
-    path = andes_case_path(case.spec.andes_case)
-    return andes.load(str(path), setup=False, no_output=True, default_config=True)
+
+class _Capture(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.lines.append(record.getMessage())
+
+
+def init_tds(ss, ignore: list[str] | tuple[str, ...], where: str) -> None:
+    """``TDS.init`` with ANDES's initialisation report held back: residuals at t=0 whose names
+    start with one of ``ignore`` (the case's ``init_ignore``: offsets present in the original data)
+    give one INFO line; any other residual raises :class:`SimulationError` with ANDES's report."""
+    cap = _Capture()
+    andes_log = logging.getLogger("andes")
+    handlers, propagate, level = andes_log.handlers[:], andes_log.propagate, andes_log.level
+    andes_log.handlers[:], andes_log.propagate = [cap], False
+    andes_log.setLevel(logging.WARNING)
+    try:
+        ss.TDS.init()
+    finally:
+        andes_log.handlers[:], andes_log.propagate = handlers, propagate
+        andes_log.setLevel(level)
+    dae = ss.dae
+    ignored: dict[str, list[float]] = {}
+    bad = []
+    for names, vals in ((dae.x_name, dae.f), (dae.y_name, dae.g)):
+        for name, v in zip(names, vals, strict=True):
+            if not abs(v) > 1e-3:  # NaN counts as a residual
+                continue
+            prefix = next((p for p in ignore if name.startswith(p)), None)
+            if prefix is None:
+                bad.append(f"{name}={v:.3g}")
+            else:
+                ignored.setdefault(prefix, []).append(abs(float(v)))
+    if bad or (not ss.TDS.initialized and not ignored):
+        report = "\n".join(cap.lines[-40:])
+        raise SimulationError(
+            f"{where}: infeasible OC: dynamic initialisation failed, residuals {bad[:6]} (an IBR "
+            f"or governor beyond its limits?)" + (f"\nANDES said:\n{report}" if report else "")
+        )
+    if ignored:
+        log.info(
+            "%s: ANDES initialisation residuals ignored (case init_ignore): %s", where,
+            ", ".join(f"{p} x{len(v)} (max |r| {max(v):.3g})" for p, v in ignored.items()),
+        )
 
 
 def _set_u(ss, model: str, idxs, value: float = 0.0) -> None:
@@ -55,7 +95,6 @@ def base_power_flow(case: Case) -> dict:
     key = case.hash
     if key in _BASE_PF:
         return _BASE_PF[key]
-    _quiet()
     ss = _load(case)
     ss.setup()
     for model, idxs in case.spec.disable.items():
@@ -109,8 +148,6 @@ class AndesEngine(Engine):
         dt: float | None = None,
         extra_fault_buses: list[int] | tuple[int, ...] = (),
     ) -> None:
-        register()
-        _quiet()
         self.case = case
         self.oc = oc
         self.dt = dt or case.spec.dt
@@ -248,8 +285,7 @@ class AndesEngine(Engine):
         cfg.tstep = self.dt
         cfg.no_tqdm = 1
         cfg.tf = 0.0
-        ss.TDS.init()
-        self._check_init()
+        init_tds(ss, self.case.spec.init_ignore, self._where())
         self.omega_addr = np.asarray(ss.GENROU.omega.a)
         self._H = np.asarray(ss.GENROU.M.v, float) / 2.0
         self.machine_buses = [int(b) for b in ss.GENROU.bus.v]
@@ -303,23 +339,6 @@ class AndesEngine(Engine):
                 f"{self._where()}: infeasible OC: thermal scale {self.thermal_scale:.2f}"
             )
         self.slack_mw = slack
-
-    def _check_init(self) -> None:
-        """Equation residuals at t=0 must vanish, except the case's ``init_ignore`` prefixes
-        (e.g. the WECC data's IEEEST input-signal offsets, present in the original data)."""
-        ss = self.ss
-        dae = ss.dae
-        ignore = tuple(self.case.spec.init_ignore)
-        bad = []
-        for names, vals in ((dae.x_name, dae.f), (dae.y_name, dae.g)):
-            for name, v in zip(names, vals, strict=True):
-                if abs(v) > 1e-3 and not any(name.startswith(p) for p in ignore):
-                    bad.append(f"{name}={v:.3g}")
-        if bad or not ss.TDS.initialized and not ignore:
-            raise SimulationError(
-                f"{self._where()}: infeasible OC: dynamic initialisation failed, residuals "
-                f"{bad[:6]} (an IBR or governor beyond its limits?)"
-            )
 
     def _line_table(self, names: list[str]) -> dict[str, list[tuple[int, int, bool]]]:
         ss = self.ss

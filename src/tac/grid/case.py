@@ -325,13 +325,12 @@ class Case:
 
 def read_network(andes_case: str) -> dict:
     """Bus ids, generator buses and line end pairs of an ANDES case (parsed, not set up)."""
-    import andes
+    from tac.grid import andes_codegen
 
     path = andes_case_path(andes_case)
     if not path.is_file():
         raise ConfigError(f"andes_case: {andes_case!r} not found ({path})")
-    andes.config_logger(40)
-    ss = andes.load(str(path), setup=False, no_output=True, default_config=True)
+    ss = andes_codegen.load(path, setup=False)
     buses = [int(b) for b in ss.Bus.idx.v]
     gens = sorted({int(b) for b in ss.GENROU.bus.v}) if ss.GENROU.n else []
     lines = [(int(a), int(b)) for a, b in zip(ss.Line.bus1.v, ss.Line.bus2.v, strict=True)]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tac.config import shown_path
 from tac.energy import oscillation_energy
 from tac.grid.case import Case
 from tac.grid.engine import make_engine
@@ -70,9 +71,8 @@ def electromechanical_modes(eng, fmin=0.1, fmax=2.0, n=8) -> list[dict]:
 
 def raw_data_modes(case: Case, keep_only: bool) -> list[dict]:
     """Least-damped modes of the unmodified ANDES data (no IBRs), all PSS or only the kept ones."""
-    from tac.grid.andes_engine import PSS_MODELS, _load, _quiet, _set_u
+    from tac.grid.andes_engine import PSS_MODELS, _load, _set_u, init_tds
 
-    _quiet()
     ss = _load(case)
     ss.setup()
     for model, idxs in case.spec.disable.items():
@@ -89,7 +89,7 @@ def raw_data_modes(case: Case, keep_only: bool) -> list[dict]:
                 if syn_bus.get(exc_syn.get(avr)) not in case.spec.pss_keep_buses:
                     mdl.u.v[uid] = 0
     ss.PFlow.run()
-    ss.TDS.init()
+    init_tds(ss, case.spec.init_ignore, f"case {case.case_id}, raw data")
     ss.EIG.run()
     mu = np.asarray(ss.EIG.mu)
     f = np.abs(mu.imag) / 2 / np.pi
@@ -141,7 +141,7 @@ def write_report(case: Case, out_root: str | Path, data: str | None = None,
     out = Path(out_root) / case.case_id
     out.mkdir(parents=True, exist_ok=True)
     md = [f"# Plant report: {case.case_id}", "", case.spec.description, "",
-          f"Case file `{case.path}` (sha256 `{case.hash[:16]}...`), ANDES data "
+          f"Case file `{shown_path(case.path)}` (sha256 `{case.hash[:16]}...`), ANDES data "
           f"`{case.spec.andes_case}`, step {case.spec.dt:.4f} s, fault at {case.spec.t_fault} s "
           f"cleared at {case.spec.t_clear} s, DCs switched at t_a = {case.spec.t_switch} s, "
           f"S integrated from clearing to t_e = {case.spec.t_end} s.", ""]
