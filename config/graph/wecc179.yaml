@@ -1,21 +1,20 @@
-# The graph on WECC-179 (the paper's wNAPS rebuilt): plant on the batch engine (the engine the
-# shipped WECC model's data set comes from, so online y0 matches training), supervisor,
-# coordinator, one agent per DC (7). The paper's fault at bus 157.
+# The graph on WECC-179 (the paper's wNAPS rebuilt; the default): plant on the batch engine (the
+# engine the shipped WECC model's data set comes from, so online y0 matches training), supervisor,
+# coordinator, one agent per DC (7, each in ibr/<dc>). Every node takes its parameters from the
+# case's one file; the case is set here, once. The paper's fault at bus 157.
 case: wecc179
 nodes:
   - package: tac_grid_sim
     executable: grid_sim
-    params: config/nodes/grid_sim.yaml
-    overrides: {case: wecc179, engine: batch, fault_bus: 157, wait_for_graph_s: 90.0}
+    params: config/nodes/wecc179.yaml
+    overrides: {fault_bus: 157, horizon_s: 20.0, wait_for_graph_s: 90.0}
   - package: tac_supervisor
     executable: supervisor
-    params: config/nodes/supervisor.yaml
-    overrides: {case: wecc179}
+    params: config/nodes/wecc179.yaml
   - package: tac_coordinator
     executable: coordinator
-    params: config/nodes/coordinator.yaml
-    overrides: {case: wecc179}
+    params: config/nodes/wecc179.yaml
   - package: tac_ibr_agents
     executable: ibr_agent
-    params: config/nodes/ibr_agent.yaml
+    params: config/nodes/wecc179.yaml
     for_each_dc: true

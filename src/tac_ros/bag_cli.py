@@ -1,4 +1,4 @@
-"""`tac bag record` and `tac bag play`."""
+"""`tac bag record`, `tac bag play` and `tac bag reindex`."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def _record(args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from tac_ros.bag import BagRecorder
+    from tac_ros.bag import FLUSH_PERIOD_S, BagRecorder
 
     rclpy.init()
     node = rclpy.create_node("tac_bag_recorder", parameter_overrides=[
@@ -25,7 +25,8 @@ def _record(args: argparse.Namespace) -> int:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
-    print(f"recording tac topics to {args.output} (Ctrl-C to stop)")
+    print(f"recording tac topics to {args.output} (Ctrl-C to stop; chunks of <= 1 MiB or "
+          f"{FLUSH_PERIOD_S:g} s reach the disk as they close)", flush=True)
     try:
         while time.monotonic() < end and rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
@@ -68,6 +69,24 @@ def _play(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reindex(args: argparse.Namespace) -> int:
+    from tac_ros.bag import reindex
+
+    r = reindex(args.bag)
+    total = sum(r.counts.values())
+    if not r.changed:
+        print(f"{r.bag}: already indexed (metadata.yaml and MCAP summary present, {total} "
+              "messages); nothing to do")
+        return 0
+    print(f"reindexed {r.bag}: {total} messages recovered on {len(r.counts)} topics")
+    for topic, n in sorted(r.counts.items()):
+        print(f"  {topic}: {n}")
+    for line in r.truncated or ["none (every record was complete)"]:
+        print(f"  truncated tail: {line}")
+    print(f"  originals kept as {', '.join(p.name for p in r.kept)}")
+    return 0
+
+
 def register(cli) -> None:
     p = cli.command("bag", "record", help="Record the tac topics and /clock to an MCAP rosbag2 bag.",
                     func=_record)
@@ -80,3 +99,6 @@ def register(cli) -> None:
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
     p.add_argument("--topics", nargs="*", help="only these topics")
     p.add_argument("--wait", type=float, default=1.0, help="seconds to wait for subscribers")
+    p = cli.command("bag", "reindex", func=_reindex,
+                    help="Rebuild metadata.yaml and the MCAP index of a bag whose recorder died.")
+    p.add_argument("bag", help="bag folder (or its .mcap file)")

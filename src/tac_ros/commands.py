@@ -53,10 +53,13 @@ def register(cli) -> None:
 
 
 def _register_demo(cli) -> None:
-    from tac_ros import bag_cli, bench_graph, demo, experiment_delay, launch_cli
+    from tac_ros import bag_cli, bench_graph, demo, experiment_delay, fault_cli, launch_cli
+    from tac_ros.topic_cli import register as register_topic
 
     bench_graph.register(cli)
     experiment_delay.register(cli)
     demo.register(cli)
     bag_cli.register(cli)
     launch_cli.register(cli)
+    fault_cli.register(cli)
+    register_topic(cli)

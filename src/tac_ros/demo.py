@@ -23,7 +23,9 @@ from tac_ros.launch import ProcessGroup
 from tac_ros.workspace import repo_root, ros_env
 
 
-def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: float) -> int:
+def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: float
+                  ) -> tuple[int, str]:
+    """Record until the plant writes its result; (messages, why it stopped early: '' if not)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -38,8 +40,15 @@ def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: fl
     ex.add_node(node)
     rec = BagRecorder(node, bag, discover_period_s=0.2)
     end = time.monotonic() + timeout
+    why = ""
     try:
-        while time.monotonic() < end and not result_json.exists() and all(group.alive()):
+        while not result_json.exists():
+            if time.monotonic() >= end:
+                why = f"the plant did not reach the horizon in {timeout:.0f}s (timed out)"
+                break
+            why = group.poll()
+            if why:
+                break
             ex.spin_once(timeout_sec=0.05)
         tail = time.monotonic() + 1.0
         while time.monotonic() < tail:
@@ -48,7 +57,7 @@ def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: fl
         rec.close()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    return rec.count
+    return rec.count, why
 
 
 def _plant_engine(spec) -> str:
@@ -86,12 +95,15 @@ def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon:
     os.environ.update(ros_env())
     t0 = time.monotonic()
     with ProcessGroup(processes(spec, str(graph), over), quiet=not verbose) as group:
-        n = _record_until(result.with_suffix(".json"), out / "bag", group, timeout)
-        codes = group.stop()
+        n, why = _record_until(result.with_suffix(".json"), out / "bag", group, timeout)
+        group.stop()
+        failures = group.failure_report()
     wall = time.monotonic() - t0
     if not result.with_suffix(".json").exists():
-        raise TacError(f"the plant did not reach the horizon in {timeout:.0f}s "
-                       f"(exit codes {codes}); rerun with --verbose to see the nodes' logs")
+        raise TacError("\n".join([f"closed-loop run stopped: {why}", *([failures] if failures
+                                  else []), "rerun with --verbose to see every node's log"]))
+    if failures:  # the plant finished without them (e.g. an agent died): say so
+        print(f"warning: not every node ran to the end:\n{failures}")
     summary = json.loads(result.with_suffix(".json").read_text())
     if summary.get("failed"):
         raise TacError(f"simulation failed: {summary['failed']}")

@@ -13,12 +13,21 @@ class Diagnostics:
         self.name = name or node.get_fully_qualified_name()
         self.pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.dropped = 0
+        self._clock_reported: set[str] = set()
+
+    def status(self, level: int, message: str, values: dict | None = None,
+               part: str = "") -> DiagnosticStatus:
+        """A status of this node (``part``: of one of its components, e.g. a DC)."""
+        st = DiagnosticStatus(level=level, name=f"{self.name}: {part}" if part else self.name,
+                              message=message, hardware_id=part or self.node.get_name())
+        st.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+        return st
 
     def publish(self, level: int, message: str, values: dict | None = None) -> None:
-        st = DiagnosticStatus(level=level, name=self.name, message=message,
-                              hardware_id=self.node.get_name())
-        st.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
-        arr = DiagnosticArray(status=[st])
+        self.publish_all([self.status(level, message, values)])
+
+    def publish_all(self, statuses: list[DiagnosticStatus]) -> None:
+        arr = DiagnosticArray(status=statuses)
         arr.header.stamp = self.node.get_clock().now().to_msg()
         self.pub.publish(arr)
 
@@ -31,3 +40,19 @@ class Diagnostics:
         self.node.get_logger().warning(f"dropped message on {topic}: {reason}")
         self.publish(DiagnosticStatus.WARN, f"dropped message on {topic}: {reason}",
                      {"topic": topic, "reason": reason, "dropped_total": self.dropped})
+
+    def stamp_ok(self, topic: str, stamp_s: float, now_s: float) -> bool:
+        """False (message dropped, ERROR in the log and on /diagnostics, once per topic) when the
+        stamp and this node's clock are not the same time base (sim vs wall time)."""
+        from tac.runtime.clock import clock_mismatch
+
+        why = clock_mismatch(stamp_s, now_s)
+        if why is None:
+            return True
+        self.dropped += 1
+        if topic not in self._clock_reported:
+            self._clock_reported.add(topic)
+            self.node.get_logger().error(f"{topic}: {why}")
+        self.publish(DiagnosticStatus.ERROR, f"{topic}: {why}",
+                     {"topic": topic, "dropped_total": self.dropped})
+        return False

@@ -7,7 +7,7 @@ import importlib
 
 from rclpy.parameter import Parameter
 
-from tac_ros.graph import GraphSpec, expand, use_sim_time
+from tac_ros.graph import GraphSpec, clock_remap, expand, use_sim_time
 
 
 def node_class(package: str, executable: str):
@@ -19,9 +19,13 @@ def node_class(package: str, executable: str):
 
 def build_nodes(spec: GraphSpec, context, source: str = "graph", extra=None) -> list:
     nodes = []
-    for n, _, values in expand(spec, source, extra):
+    remap = clock_remap(spec.namespace)
+    for place, _, values in expand(spec, source, extra):
+        n = place.node
         params = [Parameter(k, value=v) for k, v in values.items()]
-        params.append(Parameter("use_sim_time", value=use_sim_time(n)))
+        params.append(Parameter("use_sim_time", value=use_sim_time(place)))
         cls = node_class(n.package, n.executable)
-        nodes.append(cls(context=context, parameter_overrides=params, node_name=n.name))
+        nodes.append(cls(context=context, parameter_overrides=params,
+                         node_name=n.name or n.executable, namespace=place.namespace,
+                         cli_args=["--ros-args", *remap] if remap else None))
     return nodes

@@ -4,6 +4,7 @@ ros__parameters instances of it, validated by the same model."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -69,7 +70,8 @@ class CoordinatorParams(NodeParams):
 
 
 class IbrAgentParams(NodeParams):
-    dc_id: str = Field("dc1", description="damping controller this agent drives")
+    case: str = Field("kundur", description="the graph's case: dc_id must be one of its DCs")
+    dc_id: str = Field("", description="damping controller this agent drives (a DC of the case)")
     in_service: bool = Field(True, description="initial in-service flag")
     command_latency: str = Field("0.0", description="injected command latency (sim s), Latency YAML,"
                                  " e.g. 0.149 or {kind: uniform, low: 0.1, high: 0.2, loss: 0.1}")
@@ -96,6 +98,7 @@ PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
     "coordinator": CoordinatorParams,
     "ibr_agent": IbrAgentParams,
 }
+EXECUTABLE_BY_PARAMS = {m: e for e, m in PARAMS_BY_EXECUTABLE.items()}
 
 
 def describe(model: type[NodeParams]) -> dict[str, tuple[Any, str]]:
@@ -115,15 +118,45 @@ def validate(model: type[NodeParams], values: dict[str, Any], source: str) -> No
         raise ConfigError(f"{source}: invalid parameters for {model.__name__}: {errs}") from exc
 
 
-def load_params_file(path: str | Path, model: type[NodeParams]) -> NodeParams:
-    """Validate a ros__parameters YAML (first node section, or `/**`) against `model`."""
+def _key_pattern(key: str) -> re.Pattern:
+    """rcl's node-name wildcards in a params file: ``**`` any namespaces, ``*`` one token."""
+    parts = []
+    for tok in key.strip("/").split("/"):
+        parts.append("(/[^/]+)*" if tok == "**" else "/[^/]+" if tok == "*" else "/" + re.escape(tok))
+    return re.compile("^" + "".join(parts) + "$")
+
+
+def params_file_values(path: str | Path, node: str) -> dict[str, Any]:
+    """The ros__parameters a params file gives the node ``node`` (fully qualified, e.g.
+    ``/ibr/dc63/ibr_agent``), merged over every matching section in file order, as rcl does."""
     path = Path(path)
     doc = read_yaml(path, "parameters file")
     if not isinstance(doc, dict) or not doc:
         raise ConfigError(f"{path}: expected '<node>: {{ros__parameters: {{...}}}}'")
-    section = next(iter(doc.values()))
-    if not isinstance(section, dict) or "ros__parameters" not in section:
-        raise ConfigError(f"{path}: missing 'ros__parameters' under {next(iter(doc))!r}")
-    values = dict(section["ros__parameters"] or {})
+    values: dict[str, Any] = {}
+    for key, section in doc.items():
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ConfigError(f"{path}: missing 'ros__parameters' under {key!r}")
+        if _key_pattern(str(key)).match(node if node.startswith("/") else "/" + node):
+            values.update(section["ros__parameters"] or {})
+    return values
+
+
+def load_params_file(path: str | Path, model: type[NodeParams], node: str | None = None
+                     ) -> NodeParams:
+    """Validate what a ros__parameters YAML gives ``node`` (default ``/<executable>``) against
+    `model`. Keys of a catch-all ``/**`` section that are no field of `model` are left to the
+    nodes they belong to; a key that is no node's parameter at all is an error."""
+    path = Path(path)
+    node = node or "/" + EXECUTABLE_BY_PARAMS[model]
+    values = params_file_values(path, node)
     values.pop("use_sim_time", None)  # rclpy's own parameter, allowed in every file
-    return validate(model, values, str(path))
+    doc = read_yaml(path, "parameters file")
+    shared = {k for key, sec in doc.items() if str(key).strip("/") == "**"
+              for k in (sec.get("ros__parameters") or {})}
+    others = {f for m in PARAMS_BY_EXECUTABLE.values() for f in m.model_fields}
+    for k in (shared & others) - set(model.model_fields):
+        values.pop(k, None)  # another node's parameter; unknown ones stay and are reported
+    if not values and not any(_key_pattern(str(k)).match(node) for k in doc):
+        raise ConfigError(f"{path}: no section for node {node}")
+    return validate(model, values, f"{path} ({node})")

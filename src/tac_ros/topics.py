@@ -1,27 +1,61 @@
-"""Topic and service names of the graph (docs/DESIGN.md, data flow), in one place."""
+"""Topic and service names of the graph (docs/DESIGN.md, data flow), in one place.
+
+Names are relative, so ``--ros-args -r __ns:=/area_a`` moves a node, and a graph started in a
+namespace (``tac launch GRAPH --namespace /area_a``) is isolated from another in the same domain.
+Two names stay absolute, as ROS users expect: ``/clock`` (rclpy's time source listens there: a
+namespaced graph remaps it, ``-r /clock:=/area_a/clock``) and ``/diagnostics`` (one aggregator per
+domain; each status carries its node's full name). An agent lives in ``<graph ns>/ibr/<dc>``;
+its topics are ``<graph ns>/ibr/<dc>/...`` (:func:`agent_graph_namespace`).
+"""
+
+from __future__ import annotations
 
 CLOCK = "/clock"
-EVENTS = "/grid/events"
-FRAMES = "/supervisor/frames"
-DECISION = "/coordinator/decision"
 DIAGNOSTICS = "/diagnostics"
-INJECT_FAULT = "/grid/inject_fault"
+EVENTS = "grid/events"
+FRAMES = "supervisor/frames"
+DECISION = "coordinator/decision"
+INJECT_FAULT = "grid/inject_fault"
 #: lockstep (tac.runtime.lockstep): the plant's tick after each step, and the peers' acks
-LOCKSTEP_TICK = "/grid/lockstep/tick"
-LOCKSTEP_ACK = "/grid/lockstep/ack"
+LOCKSTEP_TICK = "grid/lockstep/tick"
+LOCKSTEP_ACK = "grid/lockstep/ack"
+AGENTS = "ibr"  #: agents' namespace (relative to the graph's)
 
 
 def pmu(pmu_id: str) -> str:
-    return f"/grid/pmu/{pmu_id}"
+    return f"grid/pmu/{pmu_id}"
 
 
 def q_cmd(dc_id: str) -> str:
-    return f"/ibr/{dc_id}/q_cmd"
+    return f"{AGENTS}/{dc_id}/q_cmd"
 
 
 def dc_status(dc_id: str) -> str:
-    return f"/ibr/{dc_id}/status"
+    return f"{AGENTS}/{dc_id}/status"
 
 
 def set_in_service(dc_id: str) -> str:
-    return f"/ibr/{dc_id}/set_in_service"
+    return f"{AGENTS}/{dc_id}/set_in_service"
+
+
+def agent_namespace(graph_ns: str, dc_id: str) -> str:
+    """Where the agent of ``dc_id`` runs: ``<graph ns>/ibr/<dc>``."""
+    return join(graph_ns, f"{AGENTS}/{dc_id}")
+
+
+def agent_graph_namespace(node_ns: str, dc_id: str) -> str:
+    """The graph's namespace seen from an agent's node namespace: ``/a/ibr/dc6`` -> ``/a``
+    (an agent started without its ``/ibr/<dc>`` namespace is taken to sit in the graph's)."""
+    suffix = f"/{AGENTS}/{dc_id}"
+    ns = node_ns.rstrip("/")
+    return (ns[: -len(suffix)] or "/") if ns.endswith(suffix) else (ns or "/")
+
+
+def join(ns: str, rel: str) -> str:
+    """``ns`` + ``rel`` as one absolute name."""
+    return "/" + "/".join(p for p in (ns.strip("/"), rel.strip("/")) if p)
+
+
+def resolved(ns: str, name: str) -> str:
+    """The absolute name a node in namespace ``ns`` gives ``name`` (absolute names stay)."""
+    return name if name.startswith("/") else join(ns, name)

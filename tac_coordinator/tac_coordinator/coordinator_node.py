@@ -17,6 +17,7 @@ from tac.grid import load_case
 from tac.learn import all_combos, load_model
 from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick, TickGate
+from tac.runtime.roster import ERROR, OK, health
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
 from tac_ros import qos, topics
 from tac_ros.convert import now_s, to_seconds, to_stamp
@@ -24,6 +25,9 @@ from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import CoordinatorParams, latency
 from tac_ros.workspace import repo_root
+
+DC_HEALTH_PERIOD_S = 0.5  #: sim s between the per-DC /diagnostics statuses
+DECISION_DEADLINE_S = 1.0  #: sim s after clearing: no decision by then is an ERROR
 
 
 def default_model_path(case_id: str) -> Path:
@@ -38,6 +42,7 @@ class CoordinatorNode(Node):
         path = Path(p.model) if p.model else default_model_path(case.case_id)
         self.model = load_model(path, case_hash=case.hash)
         self.coord = Coordinator(self.model, method=p.search, threads=1)  # one thread: no jitter
+        warm_ms = self.coord.warm_up()  # the first live decision within the bench's p99
         tie, gens = parse_feature_names(self.model.feature_names)
         self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s)
         self.roster = DcRoster(self.model.dc_ids, p.heartbeat_timeout_s)
@@ -55,6 +60,10 @@ class CoordinatorNode(Node):
         for d in self.model.dc_ids:
             self.create_subscription(DcStatus, topics.dc_status(d), self._on_status, qos.RELIABLE)
         self._pending: list = []
+        self._dc_levels: dict[str, int] = {}
+        self._channels_key: int | None = None
+        self._decided_event = 0
+        self.create_timer(DC_HEALTH_PERIOD_S, self._publish_dc_health)  # sim time
         # lockstep: events and frames are held until the plant's tick and the supervisor's ack
         # for it are in, then handled at now = the tick time
         self.gate: TickGate | None = None
@@ -72,7 +81,51 @@ class CoordinatorNode(Node):
                                      qos.ACK)
         self.get_logger().info(
             f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
-            f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}")
+            f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}, warm "
+            f"({warm_ms:.2f} ms per decision)")
+
+    # -- health --------------------------------------------------------------------------------
+    def _publish_dc_health(self) -> None:
+        """One /diagnostics status per DC (OK / WARN silent / ERROR out of service); a change of
+        level is also logged, so a lost agent and its return are visible in the log."""
+        now = self.now()
+        sts = []
+        for h in health(self.roster, now):
+            sts.append(self.diag.status(h.level, h.message, part=h.dc_id))
+            before = self._dc_levels.get(h.dc_id)
+            if before is not None and before != h.level:
+                log = self.get_logger().info if h.level == OK else self.get_logger().warning
+                log(f"t={now:.3f}s {h.dc_id}: {h.message}")
+            self._dc_levels[h.dc_id] = h.level
+        self.diag.publish_all(sts)
+
+    def _check_channels(self, names: list[str]) -> None:
+        """The frames' channels against the model's features: checked on the first frame and on
+        every change; missing ones are named (ERROR), since no decision could ever be made."""
+        key = hash(tuple(names))
+        if key == self._channels_key:
+            return
+        self._channels_key = key
+        try:
+            self.capture.check_channels(names)
+        except ConfigError as exc:
+            self.get_logger().error(f"{topics.FRAMES}: {exc}: no decision is possible (is the "
+                                    "supervisor on this graph's case?)")
+            self.diag.publish(ERROR, f"{topics.FRAMES}: {exc}", {"case": self.params.case})
+
+    def _arm_deadline(self, event_id: int) -> None:
+        """ERROR with the reason when a cleared fault gets no decision within the deadline."""
+        timer = None
+
+        def check():
+            self.destroy_timer(timer)
+            if self._decided_event != event_id:
+                why = self.capture.why_no_y0()
+                self.get_logger().error(f"fault {event_id}: no decision {DECISION_DEADLINE_S:g}"
+                                        f" s after clearing: {why}")
+                self.diag.publish(ERROR, f"fault {event_id}: no decision: {why}",
+                                  {"event_id": event_id})
+        timer = self.create_timer(DECISION_DEADLINE_S, check)
 
     # -- inputs ------------------------------------------------------------------------------
     def now(self) -> float:
@@ -89,6 +142,9 @@ class CoordinatorNode(Node):
             self._n_events += 1
             self._held_events.append(msg)
             return self._try_tick()
+        if self.gate is None and not self.diag.stamp_ok(topics.EVENTS,
+                                                        to_seconds(msg.header.stamp), self.now()):
+            return None
         if msg.kind == FaultEvent.KIND_APPLIED:
             self.event_id = msg.event_id
             self.capture.fault_applied(msg.fault_time_s)
@@ -98,6 +154,7 @@ class CoordinatorNode(Node):
             if self.capture.t_fault is None:  # joined mid-event: no pre-fault window
                 return self.diag.dropped_message(topics.EVENTS, "clearing without a fault applied")
             self.capture.fault_cleared(msg.clear_time_s)
+            self._arm_deadline(msg.event_id)
         else:
             self.diag.dropped_message(topics.EVENTS, f"unknown FaultEvent kind {msg.kind}")
 
@@ -109,6 +166,10 @@ class CoordinatorNode(Node):
         if len(msg.values) != len(msg.channel_names):
             return self.diag.dropped_message(
                 topics.FRAMES, f"{len(msg.values)} values for {len(msg.channel_names)} channels")
+        self._check_channels(list(msg.channel_names))
+        if self.gate is None and not self.diag.stamp_ok(topics.FRAMES,
+                                                        to_seconds(msg.header.stamp), self.now()):
+            return None
         got = self.capture.add_frame(to_seconds(msg.header.stamp),
                                      dict(zip(msg.channel_names, msg.values, strict=True)))
         if got is not None:
@@ -163,6 +224,7 @@ class CoordinatorNode(Node):
             self.diag.dropped_message(topics.FRAMES, f"decision impossible: {exc}")
             return
         self.decision_id += 1
+        self._decided_event = self.event_id
         msg = CoordinationDecision(
             decision_id=self.decision_id, event_id=self.event_id, dc_ids=list(d.dc_ids),
             q=[float(v) for v in d.q], ta_chosen=d.S_hat_chosen, ta_all_off=d.S_hat_all_off,

@@ -23,7 +23,7 @@ from tac.runtime.plant import PlantRunner, fleet_configs
 from tac_msgs.msg import DcStatus, FaultEvent, PmuSample
 from tac_msgs.srv import InjectFault
 from tac_ros import qos, topics
-from tac_ros.convert import to_stamp
+from tac_ros.convert import to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
@@ -84,6 +84,9 @@ class GridSimNode(Node):
         if msg.dc_id not in self.case.dc_ids or msg.applied_q not in (0.0, 1.0):
             return self.diag.dropped_message(topics.dc_status(msg.dc_id),
                                              f"dc_id {msg.dc_id!r} / q {msg.applied_q!r} invalid")
+        if not self.diag.stamp_ok(topics.dc_status(msg.dc_id), to_seconds(msg.header.stamp),
+                                  self.plant.t):
+            return None  # an agent on wall time: its latencies would be meaningless
         q = msg.applied_q if msg.in_service else 0.0
         if self.plant.set_q(msg.dc_id, q):
             self.get_logger().info(f"t={self.plant.t:.3f}s {msg.dc_id} q={q:g} "

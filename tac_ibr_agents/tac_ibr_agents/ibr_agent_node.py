@@ -10,6 +10,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from tac.errors import ConfigError
+from tac.grid.case import load_case
 from tac.runtime import AgentCore, Command
 from tac.runtime.lockstep import NO_DUE, TOL, Tick, TickGate, agent_role
 from tac_msgs.msg import DcStatus, SwitchCommand
@@ -25,12 +27,22 @@ class IbrAgentNode(Node):
     def __init__(self, node_name: str = "ibr_agent", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_params(self, IbrAgentParams)
+        case = load_case(p.case, check_network=False)
+        if p.dc_id not in case.dc_ids:
+            raise ConfigError(f"dc_id {p.dc_id!r} is not a DC of case {case.case_id} (its DCs: "
+                              f"{', '.join(case.dc_ids)}); give -p dc_id:=<one of them> and the "
+                              "graph's params file (config/nodes/<case>.yaml)")
         self.core = AgentCore(p.dc_id, latency(p.command_latency, "command_latency"),
                               in_service=p.in_service, seed=p.seed)
         self.diag = Diagnostics(self)
-        self.status_pub = self.create_publisher(DcStatus, topics.dc_status(p.dc_id), qos.RELIABLE)
-        self.create_subscription(SwitchCommand, topics.q_cmd(p.dc_id), self._on_cmd, qos.RELIABLE)
-        self.create_service(SetInService, topics.set_in_service(p.dc_id), self._on_set_in_service)
+        # the agent's names are the graph's (<graph ns>/ibr/<dc>/...), wherever the agent runs
+        gns = topics.agent_graph_namespace(self.get_namespace(), p.dc_id)
+        self.cmd_topic = topics.join(gns, topics.q_cmd(p.dc_id))
+        self.status_pub = self.create_publisher(DcStatus, topics.join(gns, topics.dc_status(p.dc_id)),
+                                                qos.RELIABLE)
+        self.create_subscription(SwitchCommand, self.cmd_topic, self._on_cmd, qos.RELIABLE)
+        self.create_service(SetInService, topics.join(gns, topics.set_in_service(p.dc_id)),
+                            self._on_set_in_service)
         self.create_timer(p.heartbeat_period_s, self._publish_status)
         # the heartbeat runs on sim time, which stands still until the plant steps, and the plant
         # waits to hear every agent before it steps: say hello on the steady clock until then
@@ -41,9 +53,10 @@ class IbrAgentNode(Node):
         self._n_cmds = 0
         if p.lockstep:  # commands are applied on the plant's ticks, at stamp + latency
             self.gate = TickGate()
-            self.ack_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_ACK, qos.ACK)
-            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_TICK, self._on_tick,
-                                     qos.TICK)
+            self.ack_pub = self.create_publisher(Float64MultiArray,
+                                                 topics.join(gns, topics.LOCKSTEP_ACK), qos.ACK)
+            self.create_subscription(Float64MultiArray, topics.join(gns, topics.LOCKSTEP_TICK),
+                                     self._on_tick, qos.TICK)
         self.get_logger().info(f"ibr_agent up: {p.model_dump()}")
 
     def _say_hello(self) -> None:
@@ -59,13 +72,15 @@ class IbrAgentNode(Node):
         self._step()
 
     def _command(self, msg: SwitchCommand) -> None:
-        topic = topics.q_cmd(self.params.dc_id)
+        topic = self.cmd_topic
         if msg.dc_id != self.params.dc_id:
             return self.diag.dropped_message(topic, f"dc_id {msg.dc_id!r} is not {self.params.dc_id!r}")
         if not math.isfinite(msg.q) or msg.q not in (0.0, 1.0):
             return self.diag.dropped_message(topic, f"q={msg.q!r} is not 0 or 1")
         now = now_s(self)
         stamp = to_seconds(msg.header.stamp) or now
+        if not self.diag.stamp_ok(topic, stamp, now):
+            return None
         if self.gate is not None:
             now = stamp  # lockstep: due exactly at stamp + latency, whatever this clock reads
         if not self.core.command(Command(msg.decision_id, msg.q, stamp), now):
@@ -79,6 +94,9 @@ class IbrAgentNode(Node):
             return self._ack()
         if self.core.step(now_s(self)):
             self._publish_status()
+            self.get_logger().info(f"t={now_s(self):.3f}s applied q={self.core.q:g} (decision "
+                                   f"{self.core.decision_id}, latency "
+                                   f"{self.core.last_latency * 1e3:.1f} ms)")
         self._arm()
 
     def _arm(self) -> None:
@@ -94,7 +112,7 @@ class IbrAgentNode(Node):
     def _on_tick(self, msg: Float64MultiArray) -> None:
         tick = Tick.parse(msg.data)
         if tick is None:
-            return self.diag.dropped_message(topics.LOCKSTEP_TICK, "malformed tick")
+            return self.diag.dropped_message("lockstep tick", "malformed tick")
         if self.gate.offer(tick):
             return self._ack()
         self.gate.take(True)

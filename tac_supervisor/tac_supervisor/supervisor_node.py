@@ -60,6 +60,8 @@ class SupervisorNode(Node):
         if not math.isfinite(stamp):
             self.diag.dropped_message(topic, "non-finite stamp")
             return self._try_tick() if self.gate is not None else None
+        if self.gate is None and not self.diag.stamp_ok(topic, stamp, now_s(self)):
+            return None
         s = CoreSample(pmu_id=msg.header.frame_id, seq=msg.seq, bus=msg.bus, stamp=stamp,
                        frequency=msg.frequency_hz, rocof=msg.rocof_hz_s, vm=msg.voltage_pu,
                        va=msg.voltage_angle_rad, flow_ids=tuple(msg.flow_ids),

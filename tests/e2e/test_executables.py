@@ -42,10 +42,13 @@ def test_unknown_executable_is_a_clear_error():
 
 @pytest.mark.parametrize(("package", "executable"), EXECUTABLES)
 def test_executable_starts_is_seen_and_stops(ros, repo, package, executable):
-    params = repo / "config" / "nodes" / f"{executable}.yaml"
+    """As the README's walkthrough starts it: the case's params file, a namespace of its own."""
+    params = repo / "config" / "nodes" / "kundur.yaml"
+    ns = "/probe/ibr/dc6" if executable == "ibr_agent" else "/probe"
+    extra = ["-p", "dc_id:=dc6"] if executable == "ibr_agent" else []
     proc = subprocess.Popen(
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
-             "-r", f"__node:=probe_{executable}"),
+             "-r", f"__ns:={ns}", *extra),
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -55,7 +58,7 @@ def test_executable_starts_is_seen_and_stops(ros, repo, package, executable):
         up = ros.spin_until(lambda: any(f"{executable} up" in ln for ln in lines), timeout=90.0)
         assert up, f"{executable} did not log that it is up: {''.join(lines)[-2000:]}"
         seen = ros.spin_until(
-            lambda: f"probe_{executable}" in observer.get_node_names(), timeout=30.0)
+            lambda: (executable, ns) in observer.get_node_names_and_namespaces(), timeout=30.0)
         assert seen, f"{executable} never appeared on the graph"
     finally:
         time.sleep(0.2)
@@ -73,3 +76,13 @@ def test_bad_parameter_value_fails_with_its_name():
         capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert "real_time_factor" in out.stderr
+
+
+def test_agent_of_a_dc_not_in_the_case_refuses_to_start(repo):
+    params = repo / "config" / "nodes" / "kundur.yaml"
+    out = subprocess.run(
+        _tac("run", "tac_ibr_agents", "ibr_agent", "--ros-args", "--params-file", str(params),
+             "-r", "__ns:=/ibr/dc63", "-p", "dc_id:=dc63"),
+        capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "dc_id 'dc63' is not a DC of case kundur (its DCs: dc6, dc7, dc9)" in out.stderr

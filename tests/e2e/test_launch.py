@@ -20,14 +20,14 @@ case: kundur
 nodes:
   - package: tac_grid_sim
     executable: grid_sim
-    params: {repo}/config/nodes/grid_sim.yaml
-    overrides: {{case: kundur, fault_bus: 8, horizon_s: 4.0, result_path: {tmp_path}/run}}
+    params: {repo}/config/nodes/kundur.yaml
+    overrides: {{fault_bus: 8, horizon_s: 4.0, result_path: {tmp_path}/run, wait_for_graph_s: 0.0}}
   - package: tac_supervisor
     executable: supervisor
-    params: {repo}/config/nodes/supervisor.yaml
+    params: {repo}/config/nodes/kundur.yaml
   - package: tac_ibr_agents
     executable: ibr_agent
-    params: {repo}/config/nodes/ibr_agent.yaml
+    params: {repo}/config/nodes/kundur.yaml
     for_each_dc: true
 """)
     return g
@@ -44,8 +44,9 @@ def test_launch_runs_the_graph_and_stops_on_ctrl_c(ros, tmp_path, repo):
     try:
         assert ros.spin_until(lambda: (tmp_path / "run.json").exists(), 120.0), "no plant result"
         assert frames, "supervisor published no frames"
-        names = set(node.get_node_names())
-        assert {"grid_sim", "supervisor", "ibr_agent_dc6", "ibr_agent_dc7", "ibr_agent_dc9"} <= names
+        names = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()}
+        assert {"/grid_sim", "/supervisor", "/ibr/dc6/ibr_agent", "/ibr/dc7/ibr_agent",
+                "/ibr/dc9/ibr_agent"} <= names
     finally:
         time.sleep(0.2)
         proc.send_signal(signal.SIGINT)

@@ -19,7 +19,8 @@ def _graph(ros, repo, extra):
     base = {"grid_sim": {"real_time_factor": 0.5, "horizon_s": HORIZON, "fault_bus": 8}}
     for k, v in extra.items():
         base.setdefault(k, {}).update(v)
-    nodes = {n.get_name(): ros.add(n) for n in build_nodes(spec, ros.context, extra=base)}
+    nodes = {n.get_fully_qualified_name().lstrip("/"): ros.add(n)
+             for n in build_nodes(spec, ros.context, extra=base)}
     return nodes
 
 
@@ -52,7 +53,7 @@ def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
 
 def test_agent_out_of_service_is_left_out(ros_mt, repo):
     nodes = _graph(ros_mt, repo, {})
-    agent = next(n for name, n in nodes.items() if name.startswith("ibr_agent_"))
+    agent = next(n for name, n in nodes.items() if name.startswith("ibr/"))
     sim = nodes["grid_sim"]
     assert ros_mt.spin_until(lambda: sim.plant.t >= 1.0, 120.0)  # mid-run, before the fault
     agent.core.set_in_service(False)

@@ -28,7 +28,8 @@ def _run_once(repo, rtf: float = 0.5):
     extra["ibr_agent"]["command_latency"] = str(LATENCY)
     h = RosHarness(multithreaded=True)
     try:
-        nodes = {n.get_name(): h.add(n) for n in build_nodes(spec, h.context, extra=extra)}
+        nodes = {n.get_fully_qualified_name().lstrip("/"): h.add(n)
+                 for n in build_nodes(spec, h.context, extra=extra)}
         sim = nodes["grid_sim"]
         assert h.spin_until(lambda: sim.done, 240.0), f"plant stuck at t={sim.plant.t:.3f}"
         d = nodes["coordinator"].last_decision

@@ -1,24 +1,41 @@
-"""Node parameter files under config/nodes are valid instances of their schema; bad ones fail
+"""The per-case node parameter files under config/nodes: each resolves, for every node, to a valid
+instance of its schema with every parameter spelled out and the case given once; bad files fail
 with the file and the key."""
 
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from tac.errors import ConfigError
-from tac_ros.params import PARAMS_BY_EXECUTABLE, describe, load_params_file
+from tac_ros.params import PARAMS_BY_EXECUTABLE, describe, load_params_file, params_file_values
+
+NODES = {"grid_sim": "/grid_sim", "supervisor": "/supervisor", "coordinator": "/coordinator",
+         "ibr_agent": "/ibr/dc6/ibr_agent"}
 
 
+@pytest.mark.parametrize("case", ["kundur", "wecc179"])
 @pytest.mark.parametrize("executable", sorted(PARAMS_BY_EXECUTABLE))
-def test_shipped_params_file_matches_schema(repo, executable):
+def test_shipped_case_file_gives_every_node_its_full_parameters(repo, case, executable):
+    path = repo / "config" / "nodes" / f"{case}.yaml"
     model = PARAMS_BY_EXECUTABLE[executable]
-    params = load_params_file(repo / "config" / "nodes" / f"{executable}.yaml", model)
-    # every declared parameter is spelled out in the shipped file (users edit that file)
-    import yaml
+    params = load_params_file(path, model, NODES[executable])
+    raw = params_file_values(path, NODES[executable])
+    assert set(raw) - {"use_sim_time"} == set(describe(model)) - {"dc_id"}  # dc_id: per agent
+    assert params.case == case
+    assert raw["use_sim_time"] is (executable != "grid_sim")
+    doc = yaml.safe_load(path.read_text())
+    assert [k for k, s in doc.items() if "case" in s["ros__parameters"]] == ["/**"]  # one place
 
-    text = yaml.safe_load((repo / "config" / "nodes" / f"{executable}.yaml").read_text())
-    assert set(next(iter(text.values()))["ros__parameters"]) - {"use_sim_time"} == set(describe(model))
-    assert params.model_dump() == model().model_dump()
+
+def test_wildcards_follow_rcl(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters: {case: wecc179}\n"
+                 "/**/ibr_agent:\n  ros__parameters: {dc_id: dc63}\n"
+                 "/area_a/*/ibr_agent:\n  ros__parameters: {seed: 4}\n")
+    assert params_file_values(f, "/ibr/dc63/ibr_agent") == {"case": "wecc179", "dc_id": "dc63"}
+    assert params_file_values(f, "/area_a/dc1/ibr_agent")["seed"] == 4
+    assert params_file_values(f, "/grid_sim") == {"case": "wecc179"}
 
 
 def test_bad_params_file_names_file_and_key(tmp_path):

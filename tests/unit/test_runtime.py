@@ -70,3 +70,30 @@ def test_agent_out_of_service_forces_off_and_ignores_commands():
     assert a.q == 0.0
     assert not a.command(Command(2, 1.0, 1.0), 1.0)
     assert not AgentCore("x", Latency.fixed(0)).command(Command(1, 0.5, 0), 0)  # q must be 0/1
+
+
+def test_roster_health_ok_warn_error_and_recovery():
+    from tac.runtime.roster import ERROR, OK, WARN, health
+
+    r = DcRoster(["a", "b", "c"], timeout_s=1.0)
+    assert [h.level for h in health(r, 0.0)] == [WARN, WARN, WARN]  # not heard yet
+    for d in "abc":
+        r.heard(d, 1.0, in_service=d != "c", applied_q=1.0, decision_id=2)
+    h = health(r, 1.5)
+    assert [x.level for x in h] == [OK, OK, ERROR] and "q=1 (decision 2)" in h[0].message
+    r.heard("a", 10.0, True)
+    h = health(r, 10.0)
+    assert h[1].level == ERROR and "silent since t=1.000s" in h[1].message  # lost (> 5 timeouts)
+    h = health(r, 12.5)
+    assert h[0].level == WARN and "silent since t=10.000s" in h[0].message
+    r.heard("a", 12.6, True)
+    assert health(r, 12.6)[0].level == OK  # back
+
+
+def test_clock_mismatch_names_the_wrong_time_base():
+    from tac.runtime.clock import clock_mismatch
+
+    assert clock_mismatch(12.3, 12.5) is None and clock_mismatch(0.0, 1.7e9) is None
+    why = clock_mismatch(12.3, 1.7e9)  # sim-time stamp, this node on wall time
+    assert "use_sim_time true" in why and "wall time" in why
+    assert "the sender runs on wall time" in clock_mismatch(1.7e9, 3.0)

@@ -90,6 +90,19 @@ class Coordinator:
                 self._e_all = self.net.combo(c)
                 self._codes = torch.arange(2**self.n_c, device=dev)
 
+    def warm_up(self, repeats: int = 20) -> float:
+        """Decide on the scaler's mean y0 (and every single-DC outage) `repeats` times, so that
+        the first live decision finds allocations, kernels and caches ready; the last ms."""
+        y0 = self.model.scaler.mean
+        d = None
+        for i in range(repeats):
+            mask = np.ones(self.n_c, bool)
+            if i % 2:
+                mask[(i // 2) % self.n_c] = False
+            d = self.decide(y0, mask)
+        self.decide(y0)
+        return d.inference_ms if d is not None else 0.0
+
     # -- helpers ---------------------------------------------------------------------------
     def _state(self, y0) -> torch.Tensor:
         x = torch.as_tensor(np.asarray(y0, np.float32).reshape(1, -1), device=self._dev)

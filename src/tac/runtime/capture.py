@@ -87,10 +87,25 @@ class FeatureCapture:
         ref = values.get(self.ref_ch, np.nan)
         dw = np.array([values.get(c, np.nan) - ref for c in self.gen_ch], float)
         if not np.all(np.isfinite(dw)):
+            self._incomplete = [c for c, v in zip(self.gen_ch, dw, strict=True) if not np.isfinite(v)]
             return None  # wait for a complete frame
         self.result = CapturedY0(np.concatenate([self._steady, dw]), self.t_fault, self.t_clear,
                                  t, self._n_window)
         return self.result
+
+    def why_no_y0(self) -> str:
+        """Why no y0 has been captured for the current event (for the no-decision report)."""
+        if self.t_fault is None:
+            return "no fault applied (the protection signal was not heard)"
+        if self.t_clear is None:
+            return "the fault has not been cleared (no clearing event heard)"
+        if self._steady is None:
+            return (f"no pre-fault frame with every tie-line flow in the {self.window_s:g} s "
+                    f"window before t={self.t_fault:.3f}s")
+        missing = getattr(self, "_incomplete", None)
+        if missing:
+            return f"no complete frame since clearing: missing {missing[:6]}"
+        return f"no frame at or after clearing (t={self.t_clear:.3f}s) arrived"
 
     def rearm(self) -> None:
         """Back to steady state after an event (next fault starts a new capture)."""

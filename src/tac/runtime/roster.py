@@ -39,3 +39,38 @@ class DcRoster:
 
     def excluded(self, now: float) -> list[str]:
         return [d for d, ok in zip(self.dc_ids, self.available(now), strict=True) if not ok]
+
+
+OK, WARN, ERROR = 0, 1, 2  #: diagnostic_msgs/DiagnosticStatus levels
+LOST_AFTER = 5.0  #: silent for this many heartbeat timeouts: out of service (ERROR)
+
+
+@dataclass(frozen=True)
+class DcHealth:
+    dc_id: str
+    level: int
+    message: str
+
+
+def health(roster: DcRoster, now: float) -> list[DcHealth]:
+    """One status per DC: OK (in service, heard), WARN (silent since t, or not heard yet: left
+    out of decisions), ERROR (out of service: the agent says so, or silent LOST_AFTER timeouts)."""
+    out = []
+    for d in roster.dc_ids:
+        s = roster.state[d]
+        if s.last_heard is None:
+            out.append(DcHealth(d, WARN, "not heard yet: left out of decisions"))
+            continue
+        silent = now - s.last_heard
+        if silent > LOST_AFTER * roster.timeout_s:
+            out.append(DcHealth(d, ERROR, f"out of service: agent silent since "
+                                          f"t={s.last_heard:.3f}s"))
+        elif silent > roster.timeout_s:
+            out.append(DcHealth(d, WARN, f"silent since t={s.last_heard:.3f}s: left out of "
+                                         "decisions"))
+        elif not s.in_service:
+            out.append(DcHealth(d, ERROR, "out of service (the agent reports in_service false)"))
+        else:
+            out.append(DcHealth(d, OK, f"in service, q={s.applied_q:g} (decision "
+                                       f"{s.decision_id})"))
+    return out

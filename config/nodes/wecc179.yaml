@@ -1,0 +1,52 @@
+# Parameters of every node of the WECC-179 (the paper's wNAPS rebuilt; the default) graph, in one ROS
+# params file (schema: tac_ros.params). Each node's section comes first (/**/<node>: that node
+# in any namespace), the case last, once for every node, under /**: rcl applies sections in the
+# order they first appear, and a command-line -p is a /** entry, so `-p horizon_s:=60` wins over
+# the sections above. Start each node with
+#   tac run <package> <executable> --ros-args --params-file config/nodes/wecc179.yaml [...]
+/**/grid_sim:
+  ros__parameters:
+    use_sim_time: false        # the plant publishes /clock
+    operating_condition: ""
+    engine: batch
+    step_s: 0.0
+    real_time_factor: 1.0
+    horizon_s: 120.0
+    pmu_config: ""
+    fault_bus: 0               # none scheduled: inject one with `tac fault inject --bus N`
+    fault_time_s: 2.0
+    fault_duration_s: 0.05
+    result_path: ""
+    wait_for_graph_s: 120.0    # wait for every agent and subscriber before stepping
+    lockstep: false
+    lockstep_timeout_s: 30.0
+/**/supervisor:
+  ros__parameters:
+    use_sim_time: true
+    pmu_config: ""
+    lag_time_s: 0.1
+    repair_method: minimal-error
+    poll_period_s: 0.005
+    diagnostics_period_s: 1.0
+    lockstep: false
+/**/coordinator:
+  ros__parameters:
+    use_sim_time: true
+    model: ""
+    steady_state_window_s: 1.0
+    heartbeat_timeout_s: 1.0
+    search: auto
+    compute_latency: "0.0"
+    lockstep: false
+/**/ibr_agent:
+  ros__parameters:
+    use_sim_time: true
+    # dc_id: per agent, on its command line: -r __ns:=/ibr/<dc> -p dc_id:=<dc>
+    in_service: true
+    command_latency: "0.0"
+    heartbeat_period_s: 0.1
+    seed: 0
+    lockstep: false
+/**:
+  ros__parameters:
+    case: wecc179   # the graph's case, for every node
