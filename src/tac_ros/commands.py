@@ -53,8 +53,16 @@ def register(cli) -> None:
 
 
 def _register_demo(cli) -> None:
-    from tac_ros import bag_cli, bench_graph, demo, experiment_delay, fault_cli, launch_cli
-    from tac_ros.topic_cli import register as register_topic
+    from tac_ros import (
+        bag_cli,
+        bench_graph,
+        demo,
+        experiment_delay,
+        fault_cli,
+        launch_cli,
+        param_cli,
+        topic_cli,
+    )
 
     bench_graph.register(cli)
     experiment_delay.register(cli)
@@ -62,4 +70,5 @@ def _register_demo(cli) -> None:
     bag_cli.register(cli)
     launch_cli.register(cli)
     fault_cli.register(cli)
-    register_topic(cli)
+    param_cli.register(cli)
+    topic_cli.register(cli)

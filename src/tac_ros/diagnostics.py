@@ -15,15 +15,18 @@ class Diagnostics:
         self.dropped = 0
         self._clock_reported: set[str] = set()
 
-    def status(self, level: int, message: str, values: dict | None = None,
+    def status(self, level: int | bytes, message: str, values: dict | None = None,
                part: str = "") -> DiagnosticStatus:
-        """A status of this node (``part``: of one of its components, e.g. a DC)."""
+        """A status of this node (``part``: of one of its components, e.g. a DC). ``level``: 0-3
+        or DiagnosticStatus.OK/WARN/ERROR/STALE (a ``byte`` field: an int is converted)."""
+        if isinstance(level, int):
+            level = bytes([level])
         st = DiagnosticStatus(level=level, name=f"{self.name}: {part}" if part else self.name,
                               message=message, hardware_id=part or self.node.get_name())
         st.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
         return st
 
-    def publish(self, level: int, message: str, values: dict | None = None) -> None:
+    def publish(self, level: int | bytes, message: str, values: dict | None = None) -> None:
         self.publish_all([self.status(level, message, values)])
 
     def publish_all(self, statuses: list[DiagnosticStatus]) -> None:

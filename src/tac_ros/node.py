@@ -7,7 +7,12 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -16,19 +21,58 @@ from tac.errors import TacError
 from tac_ros.params import NodeParams, describe, validate
 
 
-def declare_params(node: Node, model: type[NodeParams]) -> NodeParams:
+def declare_params(node: Node, model: type[NodeParams],
+                   on_change: Callable[[NodeParams, set[str]], None] | None = None) -> NodeParams:
     """Declare every field of `model` as a ROS parameter; return the validated values.
 
-    Values from ``--params-file`` / ``-p`` overrides apply at declaration, as usual in rclpy. An
-    invalid value raises :class:`tac.errors.ConfigError` naming the parameter.
+    Values from ``--params-file`` / ``-p`` overrides apply at declaration, as usual in rclpy; an
+    invalid value raises :class:`tac.errors.ConfigError` naming the parameter. Descriptors carry
+    the description and the schema's range. Fields marked tunable may be set while the node runs
+    (validated by the model, then ``on_change(new_params, changed_names)``); every other field is
+    read-only, so a ``set`` is refused with the reason instead of being silently ignored.
     """
     values = {}
-    for name, (default, description) in describe(model).items():
-        desc = ParameterDescriptor(description=description)
-        if isinstance(default, list) and not default:
+    info = describe(model)
+    for name, pi in info.items():
+        desc = ParameterDescriptor(
+            description=pi.description + ("" if pi.tunable else " (read-only: restart the node "
+                                          "to change it)"),
+            read_only=not pi.tunable)
+        if isinstance(pi.default, list) and not pi.default:
             desc.dynamic_typing = True
-        values[name] = node.declare_parameter(name, default, desc).value
-    return validate(model, values, f"node {node.get_fully_qualified_name()}")
+        if isinstance(pi.default, float) and (pi.low is not None or pi.high is not None):
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(pi.low if pi.low is not None else -1e308),
+                to_value=float(pi.high if pi.high is not None else 1e308), step=0.0)]
+        elif isinstance(pi.default, int) and not isinstance(pi.default, bool) and (
+                pi.low is not None or pi.high is not None):
+            desc.integer_range = [IntegerRange(
+                from_value=int(pi.low if pi.low is not None else -(2**63)),
+                to_value=int(pi.high if pi.high is not None else 2**63 - 1), step=1)]
+        values[name] = node.declare_parameter(name, pi.default, desc).value
+    where = f"node {node.get_fully_qualified_name()}"
+    current = validate(model, values, where)
+    tunable = {n for n, pi in info.items() if pi.tunable}
+    if not tunable:
+        return current
+    state = {"params": current}
+
+    def check(params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params if p.name in tunable}
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            new = validate(model, {**state["params"].model_dump(), **changed}, where)
+            if on_change is not None:
+                on_change(new, set(changed))
+        except (TacError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        state["params"] = new
+        node.get_logger().info(f"parameters set: {changed}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
+    return current
 
 
 POLL_S = 0.1  #: the spin loop checks for a stop request this often, at the latest

@@ -5,6 +5,7 @@ ros__parameters instances of it, validated by the same model."""
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,6 +18,9 @@ from tac.errors import ConfigError
 
 class NodeParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
+
+
+TUNABLE = {"tunable": True}  #: json_schema_extra of a field that may be set while the node runs
 
 
 class GridSimParams(NodeParams):
@@ -49,7 +53,8 @@ class GridSimParams(NodeParams):
 class SupervisorParams(NodeParams):
     case: str = Field("kundur", description="case whose PMU placement sets the channels")
     pmu_config: str = Field("", description="the PMU YAML the plant uses (reporting rate)")
-    lag_time_s: float = Field(0.1, ge=0, description="wait deadline before a frame is published")
+    lag_time_s: float = Field(0.1, ge=0, description="wait deadline before a frame is published",
+                              json_schema_extra=TUNABLE)
     repair_method: str = Field("minimal-error",
                                description="statistical | minimal-error | dnn | none")
     poll_period_s: float = Field(0.005, gt=0, description="how often due frames are emitted, sim s")
@@ -64,7 +69,8 @@ class CoordinatorParams(NodeParams):
     steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
     heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
     search: str = Field("auto", description="auto | exhaustive | sequential | local")
-    compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML")
+    compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML",
+                                 json_schema_extra=TUNABLE)
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "events and frames are handled per plant tick, now = the tick time; same value on every node of the graph")
 
@@ -72,9 +78,11 @@ class CoordinatorParams(NodeParams):
 class IbrAgentParams(NodeParams):
     case: str = Field("kundur", description="the graph's case: dc_id must be one of its DCs")
     dc_id: str = Field("", description="damping controller this agent drives (a DC of the case)")
-    in_service: bool = Field(True, description="initial in-service flag")
+    in_service: bool = Field(True, description="in service (False: commands are ignored and the "
+                             "coordinator leaves this DC out)", json_schema_extra=TUNABLE)
     command_latency: str = Field("0.0", description="injected command latency (sim s), Latency YAML,"
-                                 " e.g. 0.149 or {kind: uniform, low: 0.1, high: 0.2, loss: 0.1}")
+                                 " e.g. 0.149 or {kind: uniform, low: 0.1, high: 0.2, loss: 0.1}",
+                                 json_schema_extra=TUNABLE)
     heartbeat_period_s: float = Field(0.1, gt=0, description="DcStatus heartbeat period, sim s")
     seed: int = Field(0, description="random seed of the injected impairments")
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
@@ -101,12 +109,28 @@ PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
 EXECUTABLE_BY_PARAMS = {m: e for e, m in PARAMS_BY_EXECUTABLE.items()}
 
 
-def describe(model: type[NodeParams]) -> dict[str, tuple[Any, str]]:
-    """{name: (default, description)} for declaring ROS parameters."""
+@dataclass(frozen=True)
+class ParamInfo:
+    default: Any
+    description: str
+    tunable: bool  #: may be set while the node runs; the others are read-only
+    low: float | None = None  #: inclusive bounds from the schema (gt/lt count as ge/le)
+    high: float | None = None
+
+
+def describe(model: type[NodeParams]) -> dict[str, ParamInfo]:
+    """{name: ParamInfo} for declaring ROS parameters."""
     out = {}
     for name, field in model.model_fields.items():
-        default = field.get_default(call_default_factory=True)
-        out[name] = (default, field.description or "")
+        low = high = None
+        for m in field.metadata:
+            for attr in ("ge", "gt"):
+                low = getattr(m, attr, None) if getattr(m, attr, None) is not None else low
+            for attr in ("le", "lt"):
+                high = getattr(m, attr, None) if getattr(m, attr, None) is not None else high
+        extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+        out[name] = ParamInfo(field.get_default(call_default_factory=True),
+                              field.description or "", bool(extra.get("tunable")), low, high)
     return out
 
 

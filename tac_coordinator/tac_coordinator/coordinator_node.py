@@ -37,7 +37,7 @@ def default_model_path(case_id: str) -> Path:
 class CoordinatorNode(Node):
     def __init__(self, node_name: str = "coordinator", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        p = self.params = declare_params(self, CoordinatorParams)
+        p = self.params = declare_params(self, CoordinatorParams, self._on_params)
         case = load_case(p.case)
         path = Path(p.model) if p.model else default_model_path(case.case_id)
         self.model = load_model(path, case_hash=case.hash)
@@ -83,6 +83,12 @@ class CoordinatorNode(Node):
             f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
             f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}, warm "
             f"({warm_ms:.2f} ms per decision)")
+
+    def _on_params(self, p: CoordinatorParams, changed: set[str]) -> None:
+        """Tunable while running: the injected compute latency."""
+        if "compute_latency" in changed:
+            self.compute_latency = latency(p.compute_latency, "compute_latency")
+        self.params = p
 
     # -- health --------------------------------------------------------------------------------
     def _publish_dc_health(self) -> None:

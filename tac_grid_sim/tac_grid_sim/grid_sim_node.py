@@ -5,12 +5,15 @@ Logic: tac.runtime.PlantRunner over a tac.grid engine."""
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -27,6 +30,15 @@ from tac_ros.convert import to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
+
+
+def _locked(method):
+    """Run a callback under the node's plant lock (callbacks may come from several threads)."""
+    @functools.wraps(method)
+    def wrapper(self, *args):
+        with self._lock:
+            return method(self, *args)
+    return wrapper
 
 
 class GridSimNode(Node):
@@ -49,9 +61,16 @@ class GridSimNode(Node):
         self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
         self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.PMU)
                          for pid in self.plant.fleet.streams}
+        # inputs in a callback group of their own, so that a multi-threaded executor serves them
+        # while the plant is behind real time (its step timer always due); the plant is shared
+        # under a lock
+        self._lock = threading.RLock()
+        inputs = MutuallyExclusiveCallbackGroup()
         for dc in self.case.dc_ids:
-            self.create_subscription(DcStatus, topics.dc_status(dc), self._on_status, qos.RELIABLE)
-        self.create_service(InjectFault, topics.INJECT_FAULT, self._on_inject)
+            self.create_subscription(DcStatus, topics.dc_status(dc), self._on_status, qos.RELIABLE,
+                                     callback_group=inputs)
+        self.create_service(InjectFault, topics.INJECT_FAULT, self._on_inject,
+                            callback_group=inputs)
         if p.fault_bus:
             self.plant.schedule_fault(Fault(p.fault_bus, p.fault_time_s,
                                             p.fault_time_s + p.fault_duration_s))
@@ -79,6 +98,7 @@ class GridSimNode(Node):
         self.get_logger().info(f"grid_sim up: {p.model_dump()}")
 
     # -- inputs ------------------------------------------------------------------------------
+    @_locked
     def _on_status(self, msg: DcStatus) -> None:
         self._heard.add(msg.dc_id)
         if msg.dc_id not in self.case.dc_ids or msg.applied_q not in (0.0, 1.0):
@@ -101,6 +121,7 @@ class GridSimNode(Node):
         self.tick_pub.publish(Float64MultiArray(data=tick.data()))
         self._tick_wall = time.perf_counter()
 
+    @_locked
     def _on_ack(self, msg: Float64MultiArray) -> None:
         role = msg.layout.dim[0].label if msg.layout.dim else ""
         if not self.barrier.ack(role, list(msg.data)):
@@ -115,6 +136,7 @@ class GridSimNode(Node):
             self._owed = False
             self._step()
 
+    @_locked
     def _watchdog(self) -> None:
         """Lockstep, wall clock: republish the tick a peer may have missed; drop silent peers."""
         if self.done or not self.started:
@@ -134,8 +156,13 @@ class GridSimNode(Node):
         if now - self._tick_wall > 0.5:
             self._publish_tick()
 
+    @_locked
     def _on_inject(self, req: InjectFault.Request, res: InjectFault.Response):
         p = self.params
+        if self.done:
+            res.accepted, res.message = False, f"the plant has finished (t={self.plant.t:.3f}s)"
+            self.get_logger().info(f"inject fault refused: {res.message}")
+            return res
         start = req.at_time_s if req.at_time_s > 0 else self.plant.t + self.step_s
         dur = req.duration_s if req.duration_s > 0 else p.fault_duration_s
         try:
@@ -165,6 +192,7 @@ class GridSimNode(Node):
             return True
         return False
 
+    @_locked
     def _step(self) -> None:
         if self.done:
             return

@@ -26,7 +26,7 @@ from tac_ros.params import IbrAgentParams, latency
 class IbrAgentNode(Node):
     def __init__(self, node_name: str = "ibr_agent", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        p = self.params = declare_params(self, IbrAgentParams)
+        p = self.params = declare_params(self, IbrAgentParams, self._on_params)
         case = load_case(p.case, check_network=False)
         if p.dc_id not in case.dc_ids:
             raise ConfigError(f"dc_id {p.dc_id!r} is not a DC of case {case.case_id} (its DCs: "
@@ -127,6 +127,15 @@ class IbrAgentNode(Node):
                                       NO_DUE if due is None else due])
         msg.layout.dim = [MultiArrayDimension(label=agent_role(self.params.dc_id))]
         self.ack_pub.publish(msg)
+
+    def _on_params(self, p: IbrAgentParams, changed: set[str]) -> None:
+        """Tunable while running: the injected latency and the in-service flag."""
+        if "command_latency" in changed:
+            self.core.latency = latency(p.command_latency, "command_latency")
+        if "in_service" in changed:
+            self.core.set_in_service(p.in_service)
+            self._publish_status()
+        self.params = p
 
     def _on_set_in_service(self, req: SetInService.Request, res: SetInService.Response):
         self.core.set_in_service(bool(req.in_service))

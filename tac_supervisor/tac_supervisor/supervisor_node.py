@@ -25,7 +25,7 @@ from tac_ros.params import SupervisorParams
 class SupervisorNode(Node):
     def __init__(self, node_name: str = "supervisor", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        p = self.params = declare_params(self, SupervisorParams)
+        p = self.params = declare_params(self, SupervisorParams, self._on_params)
         case = load_case(p.case)
         pmus = fleet_configs(case, p.pmu_config)
         self.sup = Supervisor(SupervisorConfig.for_pmus(
@@ -110,6 +110,12 @@ class SupervisorNode(Node):
             m.header.stamp, m.header.frame_id = to_stamp(f.time), "supervisor"
             self.frame_pub.publish(m)
             self._n_frames += 1
+
+    def _on_params(self, p: SupervisorParams, changed: set[str]) -> None:
+        """Tunable while running: the lag time."""
+        if "lag_time_s" in changed:
+            self.sup.set_lag(p.lag_time_s)
+        self.params = p
 
     def _diagnostics(self) -> None:
         self.diag.ok("supervisor", self.sup.diagnostics())

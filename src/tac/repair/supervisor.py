@@ -153,6 +153,14 @@ class Supervisor:
         self.last_reject = ""
 
     # -- intake ----------------------------------------------------------------------------
+
+    def set_lag(self, lag: float) -> None:
+        """A new lag time (wait deadline) from the next frame on; the repair's settle window,
+        sized at start, stays."""
+        if not lag >= 0:
+            raise ValueError(f"lag time {lag!r} must be >= 0")
+        self.cfg = self.cfg.model_copy(update={"lag": lag})
+        self.aligner.lag = lag
     def _values(self, i: int, s: PmuSample) -> np.ndarray | None:
         flows = np.asarray(s.flows, dtype=float).reshape(-1)
         if len(s.flow_ids) != flows.size:

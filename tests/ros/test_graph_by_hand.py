@@ -1,0 +1,82 @@
+"""The graph as a hardware-in-the-loop user drives it: WECC-179 on the batch engine with a fault
+injected through the plant's service, an agent lost before the fault (excluded, and said so on
+/diagnostics), and two namespaced graphs side by side in one domain."""
+
+from __future__ import annotations
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.andes]
+
+
+def _build(h, graph, extra, namespace=""):
+    from tac_ros.graph import load_graph
+    from tac_ros.inprocess import build_nodes
+
+    spec = load_graph(graph)
+    if namespace:
+        spec = spec.model_copy(update={"namespace": namespace})
+    return {n.get_fully_qualified_name(): h.add(n) for n in build_nodes(spec, h.context,
+                                                                        extra=extra)}
+
+
+def _inject(h, probe, bus, at=0.0, name="/grid/inject_fault"):
+    from tac_msgs.srv import InjectFault
+
+    client = probe.create_client(InjectFault, name)
+    assert h.spin_until(client.service_is_ready, 30.0), f"no {name}"
+    fut = client.call_async(InjectFault.Request(bus=bus, at_time_s=at))
+    assert h.spin_until(fut.done, 30.0)
+    return fut.result()
+
+
+def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros_mt, repo):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    extra = {"grid_sim": {"real_time_factor": 0.25, "horizon_s": 4.0, "wait_for_graph_s": 60.0,
+                          "fault_bus": 0}}
+    nodes = _build(ros_mt, repo / "config" / "graph" / "wecc179.yaml", extra)
+    sim, coord = nodes["/grid_sim"], nodes["/coordinator"]
+    assert sim.params.engine == "batch"  # the default path: WECC-179 on the batch engine
+    probe = ros_mt.node("hil_probe")
+    diags = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 500)
+    lost = nodes["/ibr/dc107/ibr_agent"]
+    assert ros_mt.spin_until(lambda: sim.started and sim.plant.t >= 0.2, 120.0)
+    ros_mt.executor.remove_node(lost)  # the agent dies (no more heartbeats)
+    lost.destroy_node()
+    res = _inject(ros_mt, probe, 157, at=1.6)  # the paper's fault, by hand, at t = 1.6 s
+    assert res.accepted, res.message
+    assert ros_mt.spin_until(lambda: coord.last_decision is not None, 60.0), "no decision"
+    d = coord.last_decision
+    assert "dc107" in d.excluded_dc_ids and d.q[list(d.dc_ids).index("dc107")] == 0.0
+    assert ros_mt.spin_until(lambda: sim.done, 120.0)
+    applied = {dc: q for _, dc, q in sim.plant.q_log}
+    for dc, q in zip(d.dc_ids, d.q, strict=True):
+        if dc != "dc107":
+            assert applied.get(dc, 0.0) == q, (dc, q, sim.plant.q_log)
+
+    def says(dc, *levels):
+        return any(s.hardware_id == dc and s.level in levels and s.name.startswith("/coordinator")
+                   for a in diags for s in a.status)
+    seen = {(s.name, s.hardware_id, s.level) for a in diags for s in a.status}
+    assert says("dc107", DiagnosticStatus.WARN, DiagnosticStatus.ERROR), \
+        f"no WARN/ERROR for the lost agent on /diagnostics: {sorted(seen)[:12]}"
+    assert says("dc63", DiagnosticStatus.OK)
+
+
+def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros_mt, repo):
+    graph = repo / "config" / "graph" / "kundur.yaml"
+    common = {"real_time_factor": 0.0, "horizon_s": 3.0, "wait_for_graph_s": 30.0}
+    a = _build(ros_mt, graph, {"grid_sim": {**common, "fault_bus": 8}}, "/area_a")
+    b = _build(ros_mt, graph, {"grid_sim": {**common, "fault_bus": 0}}, "/area_b")
+    assert "/area_a/ibr/dc6/ibr_agent" in a and "/area_b/grid_sim" in b
+    sa, sb = a["/area_a/grid_sim"], b["/area_b/grid_sim"]
+    assert ros_mt.spin_until(lambda: sa.done and sb.done, 180.0), (sa.plant.t, sb.plant.t)
+    da, db = a["/area_a/coordinator"].last_decision, b["/area_b/coordinator"].last_decision
+    assert da is not None and db is None  # B had no fault: A's events never reached it
+    assert {dc for _, dc, _ in sb.plant.q_log} == set()  # nor A's commands B's plant
+    assert [q for _, _, q in sa.plant.q_log] == [q for q in da.q if q == 1.0]
+    # each graph kept its own sim time: B's agents and coordinator read B's /clock
+    assert b["/area_b/coordinator"].get_clock().now().nanoseconds * 1e-9 == pytest.approx(
+        sb.plant.t, abs=0.2)
