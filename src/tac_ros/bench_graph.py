@@ -1,9 +1,17 @@
-"""`tac bench graph`: fault-clear -> every agent applied, over DDS between processes.
+"""`tac bench graph`: fault-clear -> every agent applied over DDS, and the plant's real-time
+factor with the whole graph running as processes.
 
-A lone coordinator and one agent process per DC run on wall time with zero injected latency; this
-process plays the supervisor and the plant: it sends pre-fault frames, the fault events, and the
-first frame after clearing (the trigger), then waits for every agent's DcStatus carrying the new
-decision. y0 values come from a real data-set event. Also measures the plant's real-time factor.
+1. Latency: a lone coordinator and one agent process per DC run on wall time with zero injected
+   latency; this process plays the supervisor and the plant: it sends pre-fault frames, the fault
+   events, and the first frame after clearing (the trigger), then waits for every agent's
+   DcStatus carrying the new decision. The supervisor's lag time is not in this path (frames go
+   straight to the coordinator; add ``lag_time_s`` for the live graph). y0 values come from the
+   case's data set when there is one, else from batch-engine simulations of the case's faults
+   made here (one per fault bus), so the bench runs in a fresh clone.
+2. Real time: the case's graph file as separate processes (``tac launch``), the plant paced at
+   real time with its PMUs at their reporting rate; an outside subscriber measures sim time over
+   wall time on /clock and the PMU rate it receives. The last line is
+   ``graph case=<case> rtf=<x> clear_to_applied_p99_ms=<y>``.
 """
 
 from __future__ import annotations
@@ -32,7 +40,6 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from tac.data.dataset import Dataset
     from tac.grid import load_case
     from tac.learn import load_model
     from tac.runtime import parse_feature_names
@@ -45,19 +52,13 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     model_dir = Path(model_path) if model_path else root / "models" / case.case_id / "default"
     model = load_model(model_dir, case_hash=case.hash)
     tie, gens = parse_feature_names(model.feature_names)
-    data_dir = root / "data" / case.case_id
-    try:
-        evs = list(Dataset.open(data_dir).events())[:events]
-    except ArtifactError:
-        evs = []
-    if not evs:
-        raise ArtifactError(f"{data_dir}: need a data set for realistic y0 (tac data generate)")
-    wall = ["-p", "use_sim_time:=false"]
+    y0s = realistic_y0(case, events)
+    wall = ["-p", "use_sim_time:=false", "-p", f"case:={case_name}"]
     procs = [NodeProcess("tac_coordinator", "coordinator", wall + [
-        "-p", f"case:={case_name}", "-p", f"model:={model_dir.resolve()}"])]
+        "-p", f"model:={model_dir.resolve()}"])]
     procs += [NodeProcess("tac_ibr_agents", "ibr_agent", wall + ["-p", f"dc_id:={d}",
-                          "-p", "heartbeat_period_s:=0.05"], name=f"bench_agent_{d}")
-              for d in model.dc_ids]
+                          "-p", "heartbeat_period_s:=0.05"], namespace=topics.agent_namespace(
+                              "", d), tag=f"ibr_agent_{d}") for d in model.dc_ids]
     os.environ.update(ros_env())
     lat = []
     with ProcessGroup(procs, quiet=True) as group:
@@ -86,12 +87,10 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
         if not ready or not all(group.alive()):
             raise ArtifactError("bench graph: coordinator/agents did not come up "
                                 f"(alive={group.alive()})")
-        t = 10.0
-        for k, ev in enumerate(evs * max(1, -(-events // len(evs)))):
-            if k >= events:
-                break
-            names, pre, post = _frames_for(np.concatenate([ev.y01, ev.y02]), tie, gens,
-                                           case.reference_bus)
+        for k in range(events):
+            y0 = y0s[k % len(y0s)]
+            names, pre, post = _frames_for(y0, tie, gens, case.reference_bus)
+            t = time.time()  # the coordinator runs on wall time: stamps are wall time
             for _ in range(5):
                 m = PmuFrame(channel_names=names, values=pre)
                 m.header.stamp = to_stamp(t)
@@ -100,8 +99,8 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
                 ex.spin_once(timeout_sec=0.0)
             spin_until(lambda: False, 0.02)
             for kind in (FaultEvent.KIND_APPLIED, FaultEvent.KIND_CLEARED):
-                e = FaultEvent(event_id=k + 1, kind=kind, bus=ev.fault["bus"], fault_time_s=t,
-                               clear_time_s=t + 0.05)
+                e = FaultEvent(event_id=k + 1, kind=kind, bus=case.fault_buses[0],
+                               fault_time_s=t, clear_time_s=t + 0.05)
                 evpub.publish(e)
             spin_until(lambda: False, 0.02)
             want = k + 1
@@ -112,7 +111,6 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             ok = spin_until(lambda w=want: all(got[d][0] == w for d in model.dc_ids), 5.0)
             if ok:
                 lat.append((max(got[d][1] for d in model.dc_ids) - t0) * 1e3)
-            t += 1.0
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     a = np.asarray(lat)
@@ -121,41 +119,115 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             "n_dc": len(model.dc_ids)}
 
 
-def plant_rtf(case_name: str, horizon: float, fault_bus: int) -> dict:
-    """Real-time factor of the plant stepping alone at its PMU rate (no DDS peers)."""
-    from tac.grid import Fault, load_case, make_engine
-    from tac.runtime.plant import PlantRunner, fleet_configs
+def realistic_y0(case, n: int) -> list[np.ndarray]:
+    """y0 vectors of real events: the case's data set when present, else one batch-engine
+    simulation per fault bus of the case (all DCs off; y0 does not depend on the DCs)."""
+    from tac.data.dataset import Dataset
+    from tac.grid.batch.run import BatchPlant, run_events
 
-    case = load_case(case_name)
-    eng = make_engine("andes", case)
-    plant = PlantRunner(case, eng, fleet_configs(case), eng.dt)
-    plant.schedule_fault(Fault(fault_bus or case.fault_buses[0], case.spec.t_fault,
-                               case.spec.t_clear))
-    n, t0 = 0, time.perf_counter()
-    while plant.t < horizon - 1e-9:
-        n += len(plant.step().samples)
-    wall = time.perf_counter() - t0
-    return {"rtf": horizon / wall, "wall_s": wall, "samples": n,
-            "fps": fleet_configs(case)[0].fps, "pmus": len(plant.fleet.streams)}
+    try:
+        evs = list(Dataset.open(repo_root() / "data" / case.case_id).events())[:n]
+    except ArtifactError:
+        evs = []
+    if evs:
+        return [np.concatenate([e.y01, e.y02]) for e in evs]
+    plant = BatchPlant.build(case)
+    sp = case.spec
+    res = run_events(plant, list(case.fault_buses), np.zeros((1, len(case.dc_ids)), np.uint8),
+                     sp.t_switch, sp.t_switch + 0.1, raise_pre=False)
+    out = [np.concatenate([r.y01, r.y02]) for r in res if not r.info.get("error")]
+    if not out:
+        raise ArtifactError(f"bench graph: no fault of case {case.case_id} gave y0")
+    return out
+
+
+def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
+    """The graph file as processes, plant paced at real time: sim over wall time on /clock (from
+    the first tick to the horizon, measured outside the plant) and the PMU rate received."""
+    import json
+    import tempfile
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from tac_msgs.msg import PmuSample
+    from tac_ros import qos, topics
+    from tac_ros.convert import to_seconds
+    from tac_ros.graph import load_graph, processes
+
+    spec = load_graph(graph)
+    out = Path(tempfile.mkdtemp(prefix="tac-bench-graph-")) / "run"
+    over = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": horizon,
+                         "result_path": str(out)}}
+    os.environ.update(ros_env())
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("tac_bench_rtf", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ticks: list[tuple[float, float]] = []
+    node.create_subscription(Clock, topics.CLOCK,
+                             lambda m: ticks.append((time.perf_counter(), to_seconds(m.clock))),
+                             qos.CLOCK)
+    counts: dict[str, int] = {}
+    n_pmus = 0
+    with ProcessGroup(processes(spec, str(graph), over), quiet=True) as group:
+        end = time.monotonic() + timeout
+        why = ""
+        while not out.with_suffix(".json").exists() and not why:
+            if time.monotonic() > end:
+                why = f"timed out after {timeout:.0f} s"
+            why = why or group.poll()
+            names = [n for n, _ in node.get_topic_names_and_types()
+                     if n.startswith("/grid/pmu/") and n not in counts]
+            for name in names:
+                counts[name] = 0
+                node.create_subscription(PmuSample, name, lambda m, k=name: counts.__setitem__(
+                    k, counts[k] + 1), qos.PMU)
+            ex.spin_once(timeout_sec=0.01)
+        group.stop()
+        failures = group.failure_report()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    if why:
+        raise ArtifactError(f"bench graph: the graph did not reach its horizon: {why}"
+                            + (f"\n{failures}" if failures else ""))
+    res = json.loads(out.with_suffix(".json").read_text())
+    run = [(w, t) for w, t in ticks if t > 0]
+    (w0, s0), (w1, s1) = run[0], run[-1]
+    n_pmus = len(counts)
+    rates = np.array(list(counts.values()), float) / max(s1 - s0, 1e-9)
+    return {"rtf_clock": (s1 - s0) / (w1 - w0), "rtf_plant": res["real_time_factor"],
+            "sim_s": s1 - s0, "wall_s": w1 - w0, "pmus": n_pmus,
+            "fps_min": float(rates.min()) if n_pmus else 0.0,
+            "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes)}
 
 
 def run(args: argparse.Namespace) -> int:
     r = bench(args.case, args.events, args.timeout, args.model)
     print(f"fault-clear -> all {r['n_dc']} agents applied over {r['completed']}/{r['events']} "
-          f"events: p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, max {r['max_ms']:.2f} ms")
-    p = plant_rtf(args.plant_case or args.case, args.horizon, 0)
-    print(f"plant {args.plant_case or args.case}: {p['pmus']} PMUs at {p['fps']} fps, "
-          f"{args.horizon:.0f} s simulated in {p['wall_s']:.1f} s: real-time factor {p['rtf']:.2f}")
-    print(f"graph p50_ms={r['p50_ms']:.3f} p99_ms={r['p99_ms']:.3f} plant_rtf={p['rtf']:.2f}")
+          f"events (zero injected latency; the supervisor's lag time not in the path): "
+          f"p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, max {r['max_ms']:.2f} ms",
+          flush=True)
+    graph = Path(args.graph) if args.graph else repo_root() / "config" / "graph" / f"{args.case}.yaml"
+    g = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon)
+    print(f"graph {graph.name} as processes: {g['sim_s']:.1f} s simulated in {g['wall_s']:.1f} s "
+          f"wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's own figure "
+          f"{g['rtf_plant']:.3f}); {g['pmus']} PMU topics received at {g['fps_mean']:.1f} fps "
+          f"mean, {g['fps_min']:.1f} min (per sim s)")
+    print(f"graph case={args.case} rtf={g['rtf_clock']:.3f} "
+          f"clear_to_applied_p99_ms={r['p99_ms']:.3f}")
     return 0
 
 
 def register(cli) -> None:
-    p = cli.command("bench", "graph", help="Latency fault-clear -> agents applied; plant RTF.",
-                    func=run)
-    p.add_argument("--case", default="kundur")
-    p.add_argument("--events", type=int, default=100)
+    p = cli.command("bench", "graph", help="Latency fault-clear -> agents applied; the graph's "
+                    "real-time factor as processes.", func=run)
+    p.add_argument("--case", default="wecc179")
+    p.add_argument("--events", type=int, default=100, help="fault events timed (>= 50)")
     p.add_argument("--model", default="", help="surrogate folder (default models/<case>/default)")
-    p.add_argument("--plant-case", default="", help="case for the plant RTF (default --case)")
-    p.add_argument("--horizon", type=float, default=10.0, help="simulated s for the plant RTF")
-    p.add_argument("--timeout", type=float, default=60.0)
+    p.add_argument("--graph", default="", help="graph file for the RTF run "
+                   "(default config/graph/<case>.yaml)")
+    p.add_argument("--horizon", type=float, default=20.0, help="simulated s of the RTF run")
+    p.add_argument("--timeout", type=float, default=120.0)

@@ -136,6 +136,15 @@ def _list(args: argparse.Namespace) -> int:
 
     with Session() as s:
         s.spin_until(timeout=args.spin_time)
+        # discovery goes on while the graph still grows (a loaded machine): until it has been
+        # stable for half a second, at most three times --spin-time in all
+        end, seen = time.monotonic() + 2 * args.spin_time, set(s.topics())
+        while time.monotonic() < end:
+            s.spin_until(timeout=0.5)
+            now = set(s.topics())
+            if now == seen:
+                break
+            seen = now
         for name, types in sorted(s.topics().items()):
             if args.include_hidden_topics or not topic_or_service_is_hidden(name):
                 print(f"{name} [{', '.join(types)}]" if args.show_types else name)
@@ -215,7 +224,7 @@ def register(cli) -> None:
                     func=_safe(_list))
     p.add_argument("-t", "--show-types", action="store_true", help="with their message types")
     p.add_argument("-a", "--include-hidden-topics", action="store_true")
-    p.add_argument("--spin-time", type=float, default=1.0, help="seconds of discovery (1.0)")
+    p.add_argument("--spin-time", type=float, default=2.0, help="seconds of discovery (2.0)")
     p = cli.command("topic", "echo", help="Print a topic's messages as YAML (ros2 topic echo).",
                     func=_safe(_echo))
     p.add_argument("topic")

@@ -16,6 +16,7 @@ from tac.errors import ConfigError
 from tac.grid import load_case
 from tac.learn import all_combos, load_model
 from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
+from tac.runtime.confirm import CommandTracker
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick, TickGate
 from tac.runtime.roster import ERROR, OK, health
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
@@ -46,6 +47,7 @@ class CoordinatorNode(Node):
         tie, gens = parse_feature_names(self.model.feature_names)
         self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s)
         self.roster = DcRoster(self.model.dc_ids, p.heartbeat_timeout_s)
+        self.tracker = CommandTracker()  # every command confirmed by the DC's status
         self.compute_latency = latency(p.compute_latency, "compute_latency")
         self.rng = np.random.default_rng(0)
         self.diag = Diagnostics(self)
@@ -95,6 +97,8 @@ class CoordinatorNode(Node):
         """One /diagnostics status per DC (OK / WARN silent / ERROR out of service); a change of
         level is also logged, so a lost agent and its return are visible in the log."""
         now = self.now()
+        for act in self.tracker.due(now):
+            self._confirm(act)
         sts = []
         for h in health(self.roster, now):
             sts.append(self.diag.status(h.level, h.message, part=h.dc_id))
@@ -141,7 +145,11 @@ class CoordinatorNode(Node):
     def _on_status(self, msg: DcStatus) -> None:
         if not self.roster.heard(msg.dc_id, now_s(self), bool(msg.in_service), msg.applied_q,
                                  msg.decision_id):
-            self.diag.dropped_message(topics.dc_status(msg.dc_id), f"unknown dc_id {msg.dc_id!r}")
+            return self.diag.dropped_message(topics.dc_status(msg.dc_id),
+                                             f"unknown dc_id {msg.dc_id!r}")
+        act = self.tracker.status(msg.dc_id, msg.applied_q, msg.decision_id, self.now())
+        if act is not None:
+            self._confirm(act)
 
     def _on_event(self, msg: FaultEvent) -> None:
         if self.gate is not None and self._now is None:
@@ -261,6 +269,23 @@ class CoordinatorNode(Node):
             f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
             f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms")
 
+    def _command(self, dc: str, decision_id: int, q: float, stamp) -> None:
+        cmd = SwitchCommand(decision_id=decision_id, dc_id=dc, q=float(q))
+        cmd.header.stamp, cmd.header.frame_id = stamp, "coordinator"
+        self.cmd_pubs[dc].publish(cmd)
+
+    def _confirm(self, act) -> None:
+        """A tracker action: report a DC that differs from its command, resend what is due
+        (not under lockstep, whose barrier counts every command)."""
+        if act.problem:
+            self.get_logger().error(act.problem)
+            self.diag.publish_all([self.diag.status(ERROR, act.problem, part=act.dc_id)])
+        if act.resend and self.gate is None:
+            c = self.tracker.commanded[act.dc_id]
+            self._command(act.dc_id, c.decision_id, c.q, self.get_clock().now().to_msg())
+            self.get_logger().warning(f"{act.dc_id}: resent q={c.q:g} (decision "
+                                      f"{c.decision_id}, send {c.tries})")
+
     def _send(self, msg: CoordinationDecision, at: float | None = None) -> None:
         if at is None and self._now is not None:
             at = self._now
@@ -268,9 +293,8 @@ class CoordinatorNode(Node):
         msg.header.stamp = stamp
         # the commands first: they are on the critical path; the decision is for the record
         for dc, q in zip(msg.dc_ids, msg.q, strict=True):
-            cmd = SwitchCommand(decision_id=msg.decision_id, dc_id=dc, q=q)
-            cmd.header.stamp, cmd.header.frame_id = stamp, "coordinator"
-            self.cmd_pubs[dc].publish(cmd)
+            self._command(dc, msg.decision_id, q, stamp)
+            self.tracker.sent(dc, msg.decision_id, q, self.now())
         self._n_decisions += 1
         self.decision_pub.publish(msg)
         self.last_decision = msg

@@ -31,6 +31,8 @@ from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
 
+BEHIND = 0.95  #: a recent real-time factor below this share of the asked one is "behind"
+
 
 def _locked(method):
     """Run a callback under the node's plant lock (callbacks may come from several threads)."""
@@ -79,6 +81,7 @@ class GridSimNode(Node):
         self._heard: set[str] = set()
         self._created = time.perf_counter()
         self._wall0, self._sim0, self._steps = time.perf_counter(), self.plant.t, 0
+        self._pace_wall, self._pace_sim, self._behind = self._wall0, self._sim0, False
         period = self.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
         self.barrier: PlantBarrier | None = None
         self._n_samples = self._n_events = 0
@@ -200,7 +203,7 @@ class GridSimNode(Node):
             if not self._graph_ready():
                 return
             self.started = True
-            self._wall0 = self._last_progress = time.perf_counter()
+            self._wall0 = self._last_progress = self._pace_wall = time.perf_counter()
             if self.barrier is not None:
                 self._publish_tick()
                 self._owed = True
@@ -229,14 +232,32 @@ class GridSimNode(Node):
         for s in out.samples:
             self.pmu_pubs[s.pmu_id].publish(_to_msg(s))
         self._n_samples += len(out.samples)
-        if self._steps % 120 == 0:
-            self.diag.ok("stepping", {"t": f"{self.plant.t:.3f}", "rtf": f"{self.rtf():.2f}"})
+        if self._steps % 60 == 0:
+            self._report_pace()
         if self.plant.t >= self.params.horizon_s - 1e-9:
             return self._finish()
         if self.barrier is not None:
             self._publish_tick()
             if self.params.real_time_factor == 0:
                 self._owed = True  # as fast as possible: the next ack completing steps on
+
+    def _report_pace(self) -> None:
+        """/diagnostics: OK while stepping at the asked pace, WARN when behind (real time lost)."""
+        want = self.params.real_time_factor
+        now = time.perf_counter()
+        recent = (self.plant.t - self._pace_sim) / max(now - self._pace_wall, 1e-9)
+        self._pace_sim, self._pace_wall = self.plant.t, now
+        values = {"t": f"{self.plant.t:.3f}", "rtf": f"{self.rtf():.3f}",
+                  "rtf_recent": f"{recent:.3f}", "target_rtf": f"{want:g}"}
+        if want > 0 and self.barrier is None and recent < BEHIND * want:
+            if not self._behind:
+                self.get_logger().warning(f"t={self.plant.t:.3f}s falling behind: real-time "
+                                          f"factor {recent:.2f} < {want:g} asked")
+            self._behind = True
+            return self.diag.publish(1, f"falling behind: real-time factor {recent:.2f} < "
+                                        f"{want:g}", values)
+        self._behind = False
+        self.diag.ok("stepping", values)
 
     def rtf(self) -> float:
         wall = time.perf_counter() - self._wall0

@@ -30,13 +30,13 @@ def _run(ros, nodes, timeout=240.0):
     return sim
 
 
-def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
+def test_closed_loop_decides_switches_and_beats_no_dc(ros, repo):
     from tac.grid import make_engine
     from tac.grid.fault import Fault
     from tac.runtime.plant import simulate_scheme
 
-    nodes = _graph(ros_mt, repo, {})
-    sim = _run(ros_mt, nodes)
+    nodes = _graph(ros, repo, {})
+    sim = _run(ros, nodes)
     coord = nodes["coordinator"]
     d = coord.last_decision
     assert d is not None, "no decision taken on the fault-clear trigger"
@@ -51,13 +51,13 @@ def test_closed_loop_decides_switches_and_beats_no_dc(ros_mt, repo):
     assert res["S"] < no_dc["S"], (res["S"], no_dc["S"], d.q, sim.plant.q_log)
 
 
-def test_agent_out_of_service_is_left_out(ros_mt, repo):
-    nodes = _graph(ros_mt, repo, {})
+def test_agent_out_of_service_is_left_out(ros, repo):
+    nodes = _graph(ros, repo, {})
     agent = next(n for name, n in nodes.items() if name.startswith("ibr/"))
     sim = nodes["grid_sim"]
-    assert ros_mt.spin_until(lambda: sim.plant.t >= 1.0, 120.0)  # mid-run, before the fault
+    assert ros.spin_until(lambda: sim.plant.t >= 1.0, 120.0)  # mid-run, before the fault
     agent.core.set_in_service(False)
-    sim = _run(ros_mt, nodes)
+    sim = _run(ros, nodes)
     d = nodes["coordinator"].last_decision
     assert d is not None and agent.params.dc_id in d.excluded_dc_ids
     k = list(d.dc_ids).index(agent.params.dc_id)
@@ -71,7 +71,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
 
     from tac_coordinator.coordinator_node import CoordinatorNode
     from tac_ros.bag import BagPlayer, BagRecorder, read_bag
-    from tests.conftest import RosHarness
+    from tac_ros.testing import RosHarness
 
     live = RosHarness(multithreaded=True)
     try:

@@ -30,27 +30,27 @@ def _inject(h, probe, bus, at=0.0, name="/grid/inject_fault"):
     return fut.result()
 
 
-def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros_mt, repo):
+def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros, repo):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
     extra = {"grid_sim": {"real_time_factor": 0.25, "horizon_s": 4.0, "wait_for_graph_s": 60.0,
                           "fault_bus": 0}}
-    nodes = _build(ros_mt, repo / "config" / "graph" / "wecc179.yaml", extra)
+    nodes = _build(ros, repo / "config" / "graph" / "wecc179.yaml", extra)
     sim, coord = nodes["/grid_sim"], nodes["/coordinator"]
     assert sim.params.engine == "batch"  # the default path: WECC-179 on the batch engine
-    probe = ros_mt.node("hil_probe")
+    probe = ros.node("hil_probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 500)
     lost = nodes["/ibr/dc107/ibr_agent"]
-    assert ros_mt.spin_until(lambda: sim.started and sim.plant.t >= 0.2, 120.0)
-    ros_mt.executor.remove_node(lost)  # the agent dies (no more heartbeats)
+    assert ros.spin_until(lambda: sim.started and sim.plant.t >= 0.2, 120.0)
+    ros.executor.remove_node(lost)  # the agent dies (no more heartbeats)
     lost.destroy_node()
-    res = _inject(ros_mt, probe, 157, at=1.6)  # the paper's fault, by hand, at t = 1.6 s
+    res = _inject(ros, probe, 157, at=1.6)  # the paper's fault, by hand, at t = 1.6 s
     assert res.accepted, res.message
-    assert ros_mt.spin_until(lambda: coord.last_decision is not None, 60.0), "no decision"
+    assert ros.spin_until(lambda: coord.last_decision is not None, 60.0), "no decision"
     d = coord.last_decision
     assert "dc107" in d.excluded_dc_ids and d.q[list(d.dc_ids).index("dc107")] == 0.0
-    assert ros_mt.spin_until(lambda: sim.done, 120.0)
+    assert ros.spin_until(lambda: sim.done, 120.0)
     applied = {dc: q for _, dc, q in sim.plant.q_log}
     for dc, q in zip(d.dc_ids, d.q, strict=True):
         if dc != "dc107":
@@ -65,14 +65,14 @@ def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros_mt, repo):
     assert says("dc63", DiagnosticStatus.OK)
 
 
-def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros_mt, repo):
+def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros, repo):
     graph = repo / "config" / "graph" / "kundur.yaml"
     common = {"real_time_factor": 0.0, "horizon_s": 3.0, "wait_for_graph_s": 30.0}
-    a = _build(ros_mt, graph, {"grid_sim": {**common, "fault_bus": 8}}, "/area_a")
-    b = _build(ros_mt, graph, {"grid_sim": {**common, "fault_bus": 0}}, "/area_b")
+    a = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 8}}, "/area_a")
+    b = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 0}}, "/area_b")
     assert "/area_a/ibr/dc6/ibr_agent" in a and "/area_b/grid_sim" in b
     sa, sb = a["/area_a/grid_sim"], b["/area_b/grid_sim"]
-    assert ros_mt.spin_until(lambda: sa.done and sb.done, 180.0), (sa.plant.t, sb.plant.t)
+    assert ros.spin_until(lambda: sa.done and sb.done, 180.0), (sa.plant.t, sb.plant.t)
     da, db = a["/area_a/coordinator"].last_decision, b["/area_b/coordinator"].last_decision
     assert da is not None and db is None  # B had no fault: A's events never reached it
     assert {dc for _, dc, _ in sb.plant.q_log} == set()  # nor A's commands B's plant
@@ -80,3 +80,37 @@ def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros_mt, repo):
     # each graph kept its own sim time: B's agents and coordinator read B's /clock
     assert b["/area_b/coordinator"].get_clock().now().nanoseconds * 1e-9 == pytest.approx(
         sb.plant.t, abs=0.2)
+
+
+def test_a_foreign_command_is_caught_reported_and_undone(ros, repo):
+    """Someone else on the domain switches a DC off after the decision: the coordinator sees
+    the DC's status differ from its command, says so (ERROR), and sends its q again."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from tac_msgs.msg import SwitchCommand
+
+    extra = {"grid_sim": {"real_time_factor": 0.5, "horizon_s": 8.0, "fault_bus": 8}}
+    nodes = _build(ros, repo / "config" / "graph" / "kundur.yaml", extra)
+    coord = nodes["/coordinator"]
+    probe = ros.node("intruder")
+    diags = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 500)
+    assert ros.spin_until(lambda: coord.last_decision is not None, 120.0), "no decision"
+    d = coord.last_decision
+    on = [dc for dc, q in zip(d.dc_ids, d.q, strict=True) if q == 1.0]
+    assert on, f"decision switches nothing on: {list(d.q)}"
+    dc = on[0]
+    agent = nodes[f"/ibr/{dc}/ibr_agent"]
+    assert ros.spin_until(lambda: agent.core.q == 1.0, 30.0)
+    pub = probe.create_publisher(SwitchCommand, f"/ibr/{dc}/q_cmd", 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    forged = SwitchCommand(decision_id=999, dc_id=dc, q=0.0)
+    forged.header.stamp = agent.get_clock().now().to_msg()
+    pub.publish(forged)
+    assert ros.spin_until(lambda: agent.core.decision_id == 999, 10.0)  # it was applied...
+
+    def flagged():
+        return any(s.level == DiagnosticStatus.ERROR and s.hardware_id == dc
+                   and "decision 999" in s.message for a in diags for s in a.status)
+    assert ros.spin_until(flagged, 20.0), "the coordinator did not notice"
+    assert ros.spin_until(lambda: agent.core.q == 1.0, 20.0), "...and was not undone"

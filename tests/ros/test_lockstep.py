@@ -18,7 +18,7 @@ def _run_once(repo, rtf: float = 0.5):
     from tac_ros.convert import to_seconds
     from tac_ros.graph import load_graph
     from tac_ros.inprocess import build_nodes
-    from tests.conftest import RosHarness
+    from tac_ros.testing import RosHarness
 
     spec = load_graph(repo / "config" / "graph" / "kundur.yaml")
     extra = {k: {"lockstep": True} for k in ("grid_sim", "supervisor", "coordinator",

@@ -17,7 +17,7 @@ def _nodes(ros, repo):
     imp = str(repo / "config" / "pmu" / "impaired.yaml")
     sim = ros.add(GridSimNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
-        Parameter("real_time_factor", value=2.0), Parameter("horizon_s", value=4.0),
+        Parameter("real_time_factor", value=0.5), Parameter("horizon_s", value=4.0),
         Parameter("fault_bus", value=8)]))
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),

@@ -97,3 +97,25 @@ def test_clock_mismatch_names_the_wrong_time_base():
     why = clock_mismatch(12.3, 1.7e9)  # sim-time stamp, this node on wall time
     assert "use_sim_time true" in why and "wall time" in why
     assert "the sender runs on wall time" in clock_mismatch(1.7e9, 3.0)
+
+
+def test_command_tracker_confirms_resends_and_flags_a_foreign_q():
+    from tac.runtime.confirm import CommandTracker
+
+    tr = CommandTracker(timeout_s=1.0, max_tries=3)
+    tr.sent("a", 1, 1.0, t=2.0)
+    tr.sent("b", 1, 0.0, t=2.0)
+    assert tr.status("a", 0.0, 0, 2.1) is None  # still on its way (latency)
+    assert tr.status("a", 1.0, 1, 2.2) is None and tr.commanded["a"].confirmed
+    acts = tr.due(3.1)  # b never confirmed: resent (same decision)
+    assert [(x.dc_id, x.resend, x.problem) for x in acts] == [("b", True, "")]
+    act = tr.status("a", 0.0, 999, 3.5)  # someone else switched a off
+    assert act.resend and "a applied q=0 (decision 999)" in act.problem
+    assert "commanded q=1 (decision 1)" in act.problem
+    assert tr.status("a", 0.0, 999, 3.6) is None  # said once
+    tr.due(4.2)
+    acts = {x.dc_id: x for x in tr.due(5.3)}
+    assert acts["a"].resend  # a: its commanded q again
+    assert not acts["b"].resend and "not confirmed after 3 sends" in acts["b"].problem
+    assert tr.status("a", 1.0, 1, 5.4) is None and tr.commanded["a"].confirmed  # restored
+    assert tr.due(9.0) == []  # b reported once
