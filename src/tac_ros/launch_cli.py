@@ -53,7 +53,7 @@ def _launch(args: argparse.Namespace) -> int:
 
 def _single(spec, args) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from tac_ros.inprocess import build_nodes
@@ -64,7 +64,7 @@ def _single(spec, args) -> int:
     nodes, ex = [], None
     try:
         rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
-        ex = MultiThreadedExecutor(context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)  # rclpy's multi-threaded one thrashes here
         nodes = build_nodes(spec, ctx, args.graph)
         for n in nodes:
             ex.add_node(n)

@@ -13,11 +13,12 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from tac.errors import TacError
+from tac.errors import ConfigError, TacError
 from tac_ros.params import NodeParams, describe, validate
 
 
@@ -49,7 +50,11 @@ def declare_params(node: Node, model: type[NodeParams],
             desc.integer_range = [IntegerRange(
                 from_value=int(pi.low if pi.low is not None else -(2**63)),
                 to_value=int(pi.high if pi.high is not None else 2**63 - 1), step=1)]
-        values[name] = node.declare_parameter(name, pi.default, desc).value
+        try:
+            values[name] = node.declare_parameter(name, pi.default, desc).value
+        except InvalidParameterValueException as exc:
+            raise ConfigError(f"node {node.get_fully_qualified_name()}: parameter {name}: "
+                              f"{exc}") from None
     where = f"node {node.get_fully_qualified_name()}"
     current = validate(model, values, where)
     tunable = {n for n, pi in info.items() if pi.tunable}
