@@ -143,7 +143,11 @@ class CoordinatorNode(Node):
         return self._now if self._now is not None else now_s(self)
 
     def _on_status(self, msg: DcStatus) -> None:
-        if not self.roster.heard(msg.dc_id, now_s(self), bool(msg.in_service), msg.applied_q,
+        # heard when it was sent (its stamp), not when this node got to it: a backlog of a dead
+        # agent's statuses must not look fresh
+        sent = to_seconds(msg.header.stamp)
+        heard_at = sent if 0 < sent <= now_s(self) + 1e-6 else now_s(self)
+        if not self.roster.heard(msg.dc_id, heard_at, bool(msg.in_service), msg.applied_q,
                                  msg.decision_id):
             return self.diag.dropped_message(topics.dc_status(msg.dc_id),
                                              f"unknown dc_id {msg.dc_id!r}")
