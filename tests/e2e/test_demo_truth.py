@@ -8,19 +8,15 @@ import pytest
 pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
 
-def _graph(tmp_path, repo, plant_over):
+def _graph(tmp_path, repo, plant_over: dict):
+    import yaml
+
+    params = str(repo / "config" / "nodes" / "kundur.yaml")
     g = tmp_path / "graph.yaml"
-    g.write_text(f"""
-case: kundur
-nodes:
-  - package: tac_grid_sim
-    executable: grid_sim
-    params: {repo}/config/nodes/kundur.yaml
-    overrides: {{{plant_over}}}
-  - package: tac_supervisor
-    executable: supervisor
-    params: {repo}/config/nodes/kundur.yaml
-""")
+    g.write_text(yaml.safe_dump({"case": "kundur", "nodes": [
+        {"package": "tac_grid_sim", "executable": "grid_sim", "params": params,
+         "overrides": plant_over},
+        {"package": "tac_supervisor", "executable": "supervisor", "params": params}]}))
     return g
 
 
@@ -30,7 +26,7 @@ def test_a_dead_plant_is_named_with_its_code_and_last_lines(tmp_path, repo):
     from tac_ros.demo import run_closed_loop
     from tac_ros.graph import load_graph
 
-    g = _graph(tmp_path, repo, "operating_condition: NOPE")
+    g = _graph(tmp_path, repo, {"operating_condition": "NOPE"})
     with pytest.raises(TacError) as err:
         run_closed_loop(load_graph(g), g, load_case("kundur"), tmp_path / "out", 8, 2.0, 0.0,
                         timeout=120.0)
@@ -46,7 +42,7 @@ def test_a_real_timeout_says_so(tmp_path, repo):
     from tac_ros.demo import run_closed_loop
     from tac_ros.graph import load_graph
 
-    g = _graph(tmp_path, repo, "wait_for_graph_s: 60.0")  # waits for agents that never come
+    g = _graph(tmp_path, repo, {"wait_for_graph_s": 60.0})  # waits for agents that never come
     with pytest.raises(TacError, match=r"did not reach the horizon in 8s \(timed out\)"):
         run_closed_loop(load_graph(g), g, load_case("kundur"), tmp_path / "out", 8, 2.0, 0.0,
                         timeout=8.0)
