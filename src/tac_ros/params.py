@@ -122,12 +122,10 @@ def describe(model: type[NodeParams]) -> dict[str, ParamInfo]:
     """{name: ParamInfo} for declaring ROS parameters."""
     out = {}
     for name, field in model.model_fields.items():
-        low = high = None
-        for m in field.metadata:
-            for attr in ("ge", "gt"):
-                low = getattr(m, attr, None) if getattr(m, attr, None) is not None else low
-            for attr in ("le", "lt"):
-                high = getattr(m, attr, None) if getattr(m, attr, None) is not None else high
+        bounds = {a: getattr(m, a) for m in field.metadata for a in ("ge", "gt", "le", "lt")
+                  if getattr(m, a, None) is not None}
+        low = bounds.get("ge", bounds.get("gt"))
+        high = bounds.get("le", bounds.get("lt"))
         extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
         out[name] = ParamInfo(field.get_default(call_default_factory=True),
                               field.description or "", bool(extra.get("tunable")), low, high)
@@ -150,13 +148,18 @@ def _key_pattern(key: str) -> re.Pattern:
     return re.compile("^" + "".join(parts) + "$")
 
 
-def params_file_values(path: str | Path, node: str) -> dict[str, Any]:
-    """The ros__parameters a params file gives the node ``node`` (fully qualified, e.g.
-    ``/ibr/dc63/ibr_agent``), merged over every matching section in file order, as rcl does."""
-    path = Path(path)
+def _read_params_doc(path: Path) -> dict:
     doc = read_yaml(path, "parameters file")
     if not isinstance(doc, dict) or not doc:
         raise ConfigError(f"{path}: expected '<node>: {{ros__parameters: {{...}}}}'")
+    return doc
+
+
+def params_file_values(path: str | Path, node: str, doc: dict | None = None) -> dict[str, Any]:
+    """The ros__parameters a params file gives the node ``node`` (fully qualified, e.g.
+    ``/ibr/dc63/ibr_agent``), merged over every matching section in file order, as rcl does."""
+    path = Path(path)
+    doc = _read_params_doc(path) if doc is None else doc
     values: dict[str, Any] = {}
     for key, section in doc.items():
         if not isinstance(section, dict) or "ros__parameters" not in section:
@@ -173,9 +176,9 @@ def load_params_file(path: str | Path, model: type[NodeParams], node: str | None
     nodes they belong to; a key that is no node's parameter at all is an error."""
     path = Path(path)
     node = node or "/" + EXECUTABLE_BY_PARAMS[model]
-    values = params_file_values(path, node)
+    doc = _read_params_doc(path)
+    values = params_file_values(path, node, doc)
     values.pop("use_sim_time", None)  # rclpy's own parameter, allowed in every file
-    doc = read_yaml(path, "parameters file")
     shared = {k for key, sec in doc.items() if str(key).strip("/") == "**"
               for k in (sec.get("ros__parameters") or {})}
     others = {f for m in PARAMS_BY_EXECUTABLE.values() for f in m.model_fields}
