@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SwitchCommand.msg"
   "msg/DcStatus.msg"
   "msg/CoordinationDecision.msg"
+  "msg/LockstepTick.msg"
+  "msg/LockstepAck.msg"
   "srv/InjectFault.srv"
   "srv/SetInService.srv"
   DEPENDENCIES std_msgs builtin_interfaces

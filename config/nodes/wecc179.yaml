@@ -38,6 +38,8 @@
     search: auto
     compute_latency: "0.0"
     lockstep: false
+    signing_key: ""            # private key path: the graph file's keys (tac launch), or -p signing_key:=...
+    insecure: false            # true: start without a key, commands unsigned
 /**/ibr_agent:
   ros__parameters:
     use_sim_time: true
@@ -47,6 +49,9 @@
     heartbeat_period_s: 0.1
     seed: 0
     lockstep: false
+    verify_key: ""             # public key path: the graph file's keys (tac launch), or -p verify_key:=...
+    insecure: false            # true: start without a key, commands unchecked
+    command_window_s: 2.0      # a command stamped further than this (sim s) from the agent's clock is refused
 /**:
   ros__parameters:
     case: wecc179   # the graph's case, for every node

@@ -2,7 +2,7 @@
 factor with the whole graph running as processes.
 
 1. Latency: a lone coordinator and one agent process per DC run on wall time with zero injected
-   latency; this process plays the supervisor and the plant: it sends pre-fault frames, the fault
+   latency (and a key pair made for the run: the commands are signed and verified); this process plays the supervisor and the plant: it sends pre-fault frames, the fault
    events, and the first frame after clearing (the trigger), then waits for every agent's
    DcStatus carrying the new decision. The supervisor's lag time is not in this path (frames go
    straight to the coordinator; add ``lag_time_s`` for the live graph). y0 values come from the
@@ -43,6 +43,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     from tac.grid import load_case
     from tac.learn import load_model
     from tac.runtime import parse_feature_names
+    from tac.runtime.auth import ephemeral_keypair
     from tac_msgs.msg import DcStatus, FaultEvent, PmuFrame
     from tac_ros import qos, topics
     from tac_ros.convert import to_stamp
@@ -54,11 +55,13 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     tie, gens = parse_feature_names(model.feature_names)
     y0s = realistic_y0(case, events)
     wall = ["-p", "use_sim_time:=false", "-p", f"case:={case_name}"]
+    keys = ephemeral_keypair()  # signed commands, as in a graph with `keys: auto`
     procs = [NodeProcess("tac_coordinator", "coordinator", wall + [
-        "-p", f"model:={model_dir.resolve()}"])]
+        "-p", f"model:={model_dir.resolve()}", "-p", f"signing_key:={keys.private}"])]
     procs += [NodeProcess("tac_ibr_agents", "ibr_agent", wall + ["-p", f"dc_id:={d}",
-                          "-p", "heartbeat_period_s:=0.05"], namespace=topics.agent_namespace(
-                              "", d), tag=f"ibr_agent_{d}") for d in model.dc_ids]
+                          "-p", "heartbeat_period_s:=0.05", "-p", f"verify_key:={keys.public}"],
+                          namespace=topics.agent_namespace("", d), tag=f"ibr_agent_{d}")
+              for d in model.dc_ids]
     os.environ.update(ros_env())
     lat = []
     with ProcessGroup(procs, quiet=True) as group:
@@ -148,13 +151,13 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
     import tempfile
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
     from tac_msgs.msg import PmuSample
     from tac_ros import qos, topics
     from tac_ros.convert import to_seconds
     from tac_ros.graph import load_graph, processes
+    from tac_ros.node import make_executor
 
     spec = load_graph(graph)
     out = Path(tempfile.mkdtemp(prefix="tac-bench-graph-")) / "run"
@@ -164,14 +167,29 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("tac_bench_rtf", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(context=ctx)  # a subscriber of every PMU topic: as cheap as the nodes
     ex.add_node(node)
     ticks: list[tuple[float, float]] = []
     node.create_subscription(Clock, topics.CLOCK,
                              lambda m: ticks.append((time.perf_counter(), to_seconds(m.clock))),
                              qos.CLOCK)
+    from tac.grid import load_case
+
     counts: dict[str, int] = {}
-    n_pmus = 0
+    for c in load_case(spec.case, check_network=False).pmus:  # every PMU topic, subscribed first
+        name = topics.pmu(c.id)
+        counts[name] = 0
+        node.create_subscription(PmuSample, name, lambda m, k=name: counts.__setitem__(
+            k, counts[k] + 1), qos.PMU)
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    sup_in: list[int] = []  # the supervisor's count of PMU samples received (its /diagnostics)
+
+    def on_diag(m) -> None:
+        for st in m.status:
+            if st.name.split(":")[0].rstrip("/").endswith("/supervisor"):
+                sup_in.extend(int(kv.value) for kv in st.values if kv.key == "samples_in")
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, qos.RELIABLE)
     with ProcessGroup(processes(spec, str(graph), over), quiet=True) as group:
         end = time.monotonic() + timeout
         why = ""
@@ -179,12 +197,6 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
             if time.monotonic() > end:
                 why = f"timed out after {timeout:.0f} s"
             why = why or group.poll()
-            names = [n for n, _ in node.get_topic_names_and_types()
-                     if n.startswith("/grid/pmu/") and n not in counts]
-            for name in names:
-                counts[name] = 0
-                node.create_subscription(PmuSample, name, lambda m, k=name: counts.__setitem__(
-                    k, counts[k] + 1), qos.PMU)
             ex.spin_once(timeout_sec=0.01)
         group.stop()
         failures = group.failure_report()
@@ -196,12 +208,14 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
     res = json.loads(out.with_suffix(".json").read_text())
     run = [(w, t) for w, t in ticks if t > 0]
     (w0, s0), (w1, s1) = run[0], run[-1]
-    n_pmus = len(counts)
+    n_pmus = len(counts)  # a PMU topic never received counts at 0 fps
     rates = np.array(list(counts.values()), float) / max(s1 - s0, 1e-9)
     return {"rtf_clock": (s1 - s0) / (w1 - w0), "rtf_plant": res["real_time_factor"],
             "sim_s": s1 - s0, "wall_s": w1 - w0, "pmus": n_pmus,
             "fps_min": float(rates.min()) if n_pmus else 0.0,
-            "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes)}
+            "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes),
+            "fps_supervisor": max(sup_in) / max(n_pmus, 1) / max(s1 - s0, 1e-9) if sup_in
+            else float("nan")}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -215,7 +229,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"graph {graph.name} as processes: {g['sim_s']:.1f} s simulated in {g['wall_s']:.1f} s "
           f"wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's own figure "
           f"{g['rtf_plant']:.3f}); {g['pmus']} PMU topics received at {g['fps_mean']:.1f} fps "
-          f"mean, {g['fps_min']:.1f} min (per sim s)")
+          f"mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per PMU "
+          f"at the supervisor (its last /diagnostics, up to 1 s before the end)")
     print(f"graph case={args.case} rtf={g['rtf_clock']:.3f} "
           f"clear_to_applied_p99_ms={r['p99_ms']:.3f}")
     return 0

@@ -58,6 +58,7 @@ def _register_demo(cli) -> None:
         bench_graph,
         demo,
         experiment_delay,
+        experiment_faults,
         fault_cli,
         launch_cli,
         param_cli,
@@ -66,6 +67,7 @@ def _register_demo(cli) -> None:
 
     bench_graph.register(cli)
     experiment_delay.register(cli)
+    experiment_faults.register(cli)
     demo.register(cli)
     bag_cli.register(cli)
     launch_cli.register(cli)

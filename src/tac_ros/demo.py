@@ -60,7 +60,7 @@ def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: fl
     return rec.count, why
 
 
-def _plant_engine(spec) -> str:
+def plant_engine(spec) -> str:
     """The engine the graph's grid_sim runs (its overrides, else its params file, else andes)."""
     from tac.config import read_yaml
 
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
           f"{decision.inference_time_s * 1e3:.2f} ms), applied at t={t_switch:.3f}s")
     fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
     schemes = counterfactuals(case, None, fault, chosen, t_switch, args.horizon, best=args.best,
-                              engine=_plant_engine(spec))
+                              engine=plant_engine(spec))
     S_loop = float(summary["S"])
     S_none = schemes[0].S
     rows = [("DIC closed loop (this run)", chosen, S_loop)] + [(s.name, s.q, s.S) for s in schemes]

@@ -13,6 +13,7 @@ class Diagnostics:
         self.name = name or node.get_fully_qualified_name()
         self.pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.dropped = 0
+        self.rejected = 0  #: commands refused by authentication (tac.runtime.auth)
         self._clock_reported: set[str] = set()
 
     def status(self, level: int | bytes, message: str, values: dict | None = None,
@@ -43,6 +44,14 @@ class Diagnostics:
         self.node.get_logger().warning(f"dropped message on {topic}: {reason}")
         self.publish(DiagnosticStatus.WARN, f"dropped message on {topic}: {reason}",
                      {"topic": topic, "reason": reason, "dropped_total": self.dropped})
+
+    def rejected_command(self, topic: str, reason: str) -> None:
+        """A command failed authentication (unsigned, forged, replayed, ...) and was refused:
+        ERROR in the log and on /diagnostics, with the topic, the reason and the count."""
+        self.rejected += 1
+        self.node.get_logger().error(f"refused command on {topic}: {reason}")
+        self.publish(DiagnosticStatus.ERROR, f"refused command on {topic}: {reason}",
+                     {"topic": topic, "reason": reason, "rejected_total": self.rejected})
 
     def stamp_ok(self, topic: str, stamp_s: float, now_s: float) -> bool:
         """False (message dropped, ERROR in the log and on /diagnostics, once per topic) when the

@@ -13,16 +13,26 @@ sections are resolved for each node's full name (an agent: ``<ns>/ibr/<dc>/ibr_a
 does. A node whose case differs from the graph's is refused.
 Per node, as in ros2 launch (tac_ros.launch): ``required`` (its exit stops the graph; default
 true for the plant, grid_sim, false otherwise), ``respawn`` and ``respawn_delay`` (seconds).
+
+Authenticated commands (tac.runtime.auth): a graph with a coordinator or agents names its key
+pair, injected as the coordinator's ``signing_key`` and every agent's ``verify_key``:
+
+    keys: auto                         # a fresh key pair per run, in a private temp folder
+    keys: {private: keys/wecc179/coordinator.key, public: keys/wecc179/coordinator.pub}
+    insecure: true                     # no keys: commands unsigned and unchecked (WARN)
+
+(`tac keys init --graph FILE` makes the second kind). A graph that names none of them refuses
+to start; one that names both too.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from tac.config import parse_config, read_yaml
 from tac.errors import ConfigError
@@ -59,11 +69,20 @@ class GraphNode(BaseModel):
         return self
 
 
+class GraphKeys(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    private: str  #: the coordinator's private key (relative: to the repository root)
+    public: str  #: what the agents hold
+
+
 class GraphSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
     case: str = "kundur"
     namespace: str = ""  # the whole graph's (``tac launch --namespace`` overrides); "" = root
+    keys: Literal["auto"] | GraphKeys | None = None  # see the module docstring
+    insecure: bool = False
     nodes: list[GraphNode]
+    _source: str = PrivateAttr("")  # the file it was read from (error messages)
 
 
 @dataclass(frozen=True)
@@ -85,7 +104,41 @@ def _path(p: str) -> Path:
 
 
 def load_graph(path: str | Path) -> GraphSpec:
-    return parse_config(GraphSpec, read_yaml(path, "graph file"), source=str(path))
+    spec = parse_config(GraphSpec, read_yaml(path, "graph file"), source=str(path))
+    spec._source = str(path)
+    return spec
+
+
+KEY_PARAMS = {"signing_key": "private", "verify_key": "public"}  #: node parameter -> key file
+
+
+def key_params(spec: GraphSpec, source: str, needed: bool) -> dict[str, Any]:
+    """The key parameters the graph gives its coordinator and agents (``needed``: it has some):
+    ``signing_key`` / ``verify_key`` paths, or ``insecure``. ``keys: auto`` makes a key pair
+    for this run (tac.runtime.auth.ephemeral_keypair); named key files are checked here, so a
+    bad one is refused before any node starts, naming the graph file."""
+    from tac.runtime import auth
+
+    if not needed:
+        return {}
+    if spec.insecure and spec.keys is not None:
+        raise ConfigError(f"{source}: names keys and says insecure: true; keep one")
+    if spec.insecure:
+        return {"insecure": True}
+    if spec.keys is None:
+        raise ConfigError(
+            f"{source}: no keys for its coordinator and agents: add `keys: auto` (a key pair per "
+            f"run), or `keys: {{private: ..., public: ...}}` (made by `tac keys init --graph "
+            f"{source}`), or `insecure: true` to run without authenticated commands")
+    if spec.keys == "auto":
+        kp = auth.ephemeral_keypair()
+        return {"signing_key": str(kp.private), "verify_key": str(kp.public)}
+    priv, pub = _path(spec.keys.private), _path(spec.keys.public)
+    try:
+        auth.check_keypair(priv, pub)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: keys: {exc}") from None
+    return {"signing_key": str(priv), "verify_key": str(pub)}
 
 
 def _param_arg(key: str, value: Any) -> str:
@@ -101,14 +154,21 @@ def expand(spec: GraphSpec, source: str = "graph", extra: dict[str, dict] | None
     `extra` {executable: {param: value}} adds overrides on top of the file's (experiments)."""
     from tac.grid import load_case
 
+    if source == "graph" and spec._source:
+        source = spec._source
     dc_ids = None
     out = []
     gns = join(spec.namespace, "")
     for n in spec.nodes:
-        model = PARAMS_BY_EXECUTABLE.get(n.executable)
-        if model is None:
+        if n.executable not in PARAMS_BY_EXECUTABLE:
             raise ConfigError(f"{source}: unknown executable {n.executable!r}")
+    keyed = key_params(spec, source, any(
+        set(KEY_PARAMS) & set(PARAMS_BY_EXECUTABLE[n.executable].model_fields)
+        for n in spec.nodes))
+    for n in spec.nodes:
+        model = PARAMS_BY_EXECUTABLE[n.executable]
         shared = {"case": spec.case} if "case" in model.model_fields else {}  # the graph's case
+        shared.update({k: v for k, v in keyed.items() if k in model.model_fields})
         common = {**shared, **n.overrides, **(extra or {}).get(n.executable, {})}
         targets = [common]
         if n.for_each_dc:

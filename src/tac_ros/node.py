@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -102,6 +103,33 @@ class StopOnSignal:
             raise KeyboardInterrupt
 
 
+EXECUTORS = ("events", "single")
+
+
+def make_executor(kind: str | None = None, context=None):
+    """The executor a node process spins: rclpy's EventsExecutor by default (``TAC_EXECUTOR``
+    = ``events`` | ``single``). Its wait loop is in C++; the SingleThreadedExecutor rebuilds
+    its wait set in Python at every message, which on the WECC-179 graph (3,300 PMU samples/s
+    into the supervisor) cost 1.9x the supervisor's CPU, 3.4x the coordinator's and 2.5x each
+    agent's (measured over one 20 s run). The single-threaded one stays for the in-process
+    test harness and as a fallback."""
+    kind = kind or os.environ.get("TAC_EXECUTOR", "events")
+    if kind not in EXECUTORS:
+        raise ConfigError(f"TAC_EXECUTOR={kind!r}: expected one of {EXECUTORS}")
+    if kind == "events":
+        import contextlib
+
+        from rclpy.experimental import EventsExecutor
+
+        try:  # it enables faulthandler on sys.stderr: a captured one (pytest) has no fileno
+            sys.stderr.fileno()
+            return EventsExecutor(context=context)
+        except (AttributeError, OSError, ValueError):
+            with contextlib.redirect_stderr(sys.__stderr__):
+                return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """rclpy.init, build the node, spin until SIGINT / SIGTERM / shutdown, tear down; 0 then."""
     stop = StopOnSignal()
@@ -109,7 +137,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         stop.interrupt = False
         while not stop.requested and node.context.ok():

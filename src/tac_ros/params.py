@@ -45,9 +45,10 @@ class GridSimParams(NodeParams):
                            "after each step wait for the supervisor's, coordinator's and agents' "
                            "acks, so a DC command lands at exactly its due step; the real-time "
                            "factor stays an upper bound on pace")
-    lockstep_timeout_s: float = Field(30.0, gt=0, description="lockstep: a peer silent this many "
-                                      "wall s is dropped from the barrier (warning; the run is "
-                                      "then not guaranteed deterministic)")
+    lockstep_timeout_s: float = Field(30.0, gt=0, description="lockstep: a peer still missing "
+                                      "after this many wall s without progress is dropped from "
+                                      "the barrier (ERROR naming what it lacked; the run is then "
+                                      "not guaranteed deterministic)")
 
 
 class SupervisorParams(NodeParams):
@@ -73,6 +74,11 @@ class CoordinatorParams(NodeParams):
                                  json_schema_extra=TUNABLE)
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "events and frames are handled per plant tick, now = the tick time; same value on every node of the graph")
+    signing_key: str = Field("", description="the coordinator's Ed25519 private key (PEM, mode "
+                             "0600) that signs every command and decision (tac.runtime.auth; "
+                             "`tac keys init`); empty: refused unless insecure")
+    insecure: bool = Field(False, description="start without signing_key: commands go unsigned "
+                           "and every agent holding a key refuses them (WARN at start)")
 
 
 class IbrAgentParams(NodeParams):
@@ -87,6 +93,14 @@ class IbrAgentParams(NodeParams):
     seed: int = Field(0, description="random seed of the injected impairments")
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "commands are applied on the plant's ticks, at stamp + latency; same value on every node of the graph")
+    verify_key: str = Field("", description="the coordinator's Ed25519 public key (PEM): a "
+                            "command not signed by it is refused (tac.runtime.auth); empty: "
+                            "refused unless insecure")
+    insecure: bool = Field(False, description="start without verify_key: every command is "
+                           "accepted unchecked (WARN at start)")
+    command_window_s: float = Field(2.0, gt=0, description="a signed command stamped more than "
+                                    "this many s (node clock: sim time) before or after the "
+                                    "agent's clock is refused as stale / future")
 
 
 def latency(spec: str, name: str):

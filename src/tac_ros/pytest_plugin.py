@@ -3,7 +3,9 @@ TAC graphs and nodes. Installed with the ``tac`` package; ``-p no:tac_ros`` turn
 
 Fixtures: ``ros`` (a :class:`~tac_ros.testing.RosHarness`, single-threaded executor), ``ros_mt``
 (multi-threaded), ``tac_graph`` (a factory: ``tac_graph("kundur", extra={...})`` builds a graph
-in a fresh harness, a :class:`~tac_ros.testing.TacGraph`, closed at teardown). The graph's
+in a fresh harness, a :class:`~tac_ros.testing.TacGraph`, closed at teardown; a graph with
+``keys: auto`` gets a key pair of its own), ``tac_keys`` (a coordinator key pair in the test's
+tmp_path, for nodes built by hand: ``signing_key`` / ``verify_key``). The graph's
 harness is single-threaded unless ``multithreaded=True``: rclpy's MultiThreadedExecutor, spun
 from the test, keeps resubmitting callbacks whose (mutually exclusive) group is busy, and an
 as-fast-as-possible plant (real_time_factor 0) then crawls.
@@ -51,6 +53,16 @@ def ros_mt() -> Iterator[RosHarness]:
     h = RosHarness(multithreaded=True)
     yield h
     h.close()
+
+
+@pytest.fixture
+def tac_keys(tmp_path):
+    """A coordinator key pair (tac.runtime.auth.KeyPair: ``private``, ``public``, ``key_id``)
+    in the test's tmp_path; ``tac.runtime.auth.load_signer(tac_keys.private)`` signs as the
+    coordinator does."""
+    from tac.runtime.auth import write_keypair
+
+    return write_keypair(tmp_path / "tac-keys")
 
 
 @pytest.fixture

@@ -23,26 +23,35 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["RosHarness", "TacGraph", "build_graph", "graph_path", "inject_fault",
-           "require_ros", "wait_for_decision"]
+           "rebuild_node", "require_ros", "wait_for_decision"]
 
 
 class RosHarness:
-    """An rclpy Context of its own with an executor spinning the nodes added to it.
+    """An rclpy Context of its own with an executor spinning the nodes added to it
+    (single-threaded; ``multithreaded``; or ``events``: the EventsExecutor, whose cost per
+    message does not grow with the number of entities: a whole WECC-179 graph in lockstep
+    runs several times faster on it).
 
     The domain is ``domain_id``, else $ROS_DOMAIN_ID (the pytest plugin sets a random one per
     session), else rclpy's default."""
 
-    def __init__(self, multithreaded: bool = False, domain_id: int | None = None) -> None:
+    def __init__(self, multithreaded: bool = False, domain_id: int | None = None,
+                 events: bool = False) -> None:
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        from rclpy.executors import MultiThreadedExecutor
+
+        from tac_ros.node import make_executor
 
         if domain_id is None and os.environ.get("ROS_DOMAIN_ID"):
             domain_id = int(os.environ["ROS_DOMAIN_ID"])
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        cls = MultiThreadedExecutor if multithreaded else SingleThreadedExecutor
-        self.executor = cls(context=self.context)
+        if multithreaded:
+            self.executor = MultiThreadedExecutor(context=self.context)
+        else:  # ``events``: rclpy's EventsExecutor (as node processes spin), for large graphs
+            self.executor = make_executor("events" if events else "single", self.context)
         self.nodes = []
+        self._dead = []  # killed nodes (see kill)
         self._probe = None
 
     def add(self, node):
@@ -54,6 +63,14 @@ class RosHarness:
         from rclpy.node import Node
 
         return self.add(Node(name, context=self.context, **kwargs))
+
+    def kill(self, node) -> None:
+        """Stop serving ``node``, as if its process had died: it leaves the executor and
+        falls silent (no callbacks, nothing published); it is destroyed with the harness
+        (destroying it now could race events the executor has already queued for it)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        self._dead.append(node)
 
     def spin_until(self, done: Callable[[], bool], timeout: float = 5.0) -> bool:
         end = time.monotonic() + timeout
@@ -80,7 +97,7 @@ class RosHarness:
         pool = getattr(self.executor, "_executor", None)
         if pool is not None:
             pool.shutdown(wait=False)
-        for n in self.nodes:
+        for n in self.nodes + self._dead:
             n.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
@@ -139,6 +156,21 @@ def build_graph(harness: RosHarness, graph: str | Path, extra: Mapping[str, Mapp
     extra = {k: dict(v) for k, v in (extra or {}).items()}
     return {n.get_fully_qualified_name(): harness.add(n)
             for n in build_nodes(spec, harness.context, extra=extra)}
+
+
+def rebuild_node(harness: RosHarness, graph: str | Path, dead, extra=None):
+    """A node of the graph like ``dead`` (killed with :meth:`RosHarness.kill`), built anew with
+    its parameters (keys included) and none of its state, added to ``harness``: a restart."""
+    from tac_ros.graph import load_graph
+    from tac_ros.inprocess import build_nodes
+
+    spec = load_graph(graph_path(graph))
+    exe = dead.get_name()
+    one = spec.model_copy(update={"nodes": [n for n in spec.nodes if n.executable == exe]})
+    extra = {k: dict(v) for k, v in (extra or {}).items()}
+    extra[exe] = {**extra.get(exe, {}), **dead.params.model_dump()}
+    (node,) = build_nodes(one, harness.context, extra=extra)
+    return harness.add(node)
 
 
 def inject_fault(harness: RosHarness, bus: int, at: float = 0.0, namespace: str = "",

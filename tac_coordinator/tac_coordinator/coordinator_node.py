@@ -1,15 +1,17 @@
 """`coordinator` node: on the protection signal (fault cleared) it forms y0 from the supervisor's
 frames, runs the surrogate over every admissible combination (tac.coordinate) and switches each DC.
-Out-of-service or silent DCs are forced off and left out of the search."""
+Out-of-service or silent DCs are forced off and left out of the search. Every command and decision
+is signed with the coordinator's key (signing_key; tac.runtime.auth)."""
 
 from __future__ import annotations
 
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from tac.coordinate import Coordinator
 from tac.errors import ConfigError
@@ -17,17 +19,20 @@ from tac.grid import load_case
 from tac.learn import all_combos, load_model
 from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
 from tac.runtime.confirm import CommandTracker
-from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick, TickGate
+from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick
 from tac.runtime.roster import ERROR, OK, health
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
-from tac_ros import qos, topics
+from tac_ros import qos, topics, validate
 from tac_ros.convert import now_s, to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
+from tac_ros.lockstep import LockstepPeer
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import CoordinatorParams, latency
+from tac_ros.security import sign_command, sign_decision, signer_for
 from tac_ros.workspace import repo_root
 
 DC_HEALTH_PERIOD_S = 0.5  #: sim s between the per-DC /diagnostics statuses
+KEEP_WARM_S = 0.1  #: wall s between keep-warm decisions (Coordinator.keep_warm)
 DECISION_DEADLINE_S = 1.0  #: sim s after clearing: no decision by then is an ERROR
 
 
@@ -51,6 +56,7 @@ class CoordinatorNode(Node):
         self.compute_latency = latency(p.compute_latency, "compute_latency")
         self.rng = np.random.default_rng(0)
         self.diag = Diagnostics(self)
+        self.signer = signer_for(self, self.diag, p.signing_key, p.insecure)
         self.decision_id = 0
         self.event_id = 0
         self.last_decision: CoordinationDecision | None = None
@@ -59,28 +65,28 @@ class CoordinatorNode(Node):
                          for d in self.model.dc_ids}
         self.create_subscription(PmuFrame, topics.FRAMES, self._on_frame, qos.RELIABLE)
         self.create_subscription(FaultEvent, topics.EVENTS, self._on_event, qos.RELIABLE)
-        for d in self.model.dc_ids:
-            self.create_subscription(DcStatus, topics.dc_status(d), self._on_status, qos.RELIABLE)
+        for d in self.model.dc_ids:  # each topic knows its DC
+            self.create_subscription(DcStatus, topics.dc_status(d), partial(self._on_status, d),
+                                     qos.RELIABLE)
+        self._buses = set(case.network["buses"])
+        self._events = validate.FaultEvents()  # event ids only move forward
+        self._status_order = validate.InOrder()  # per DC, statuses never go back in time
         self._pending: list = []
         self._dc_levels: dict[str, int] = {}
         self._channels_key: int | None = None
         self._decided_event = 0
         self.create_timer(DC_HEALTH_PERIOD_S, self._publish_dc_health)  # sim time
+        self.create_timer(KEEP_WARM_S, self.coord.keep_warm,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))  # wall time
         # lockstep: events and frames are held until the plant's tick and the supervisor's ack
         # for it are in, then handled at now = the tick time
-        self.gate: TickGate | None = None
-        self._n_events = self._n_frames = self._n_decisions = 0
-        self._sup_ack: list[float] | None = None
-        self._held_events: list[FaultEvent] = []
-        self._held_frames: list[PmuFrame] = []
+        self._n_decisions = 0
         self._now: float | None = None
+        self.lockstep: LockstepPeer | None = None
         if p.lockstep:
-            self.gate = TickGate()
-            self.ack_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_ACK, qos.ACK)
-            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_TICK, self._on_tick,
-                                     qos.TICK)
-            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_ACK, self._on_peer_ack,
-                                     qos.ACK)
+            self.lockstep = LockstepPeer(
+                self, COORDINATOR, self.diag, handle=self._on_tick, need=self._tick_needs,
+                report=lambda: {"decisions_sent": self._n_decisions}, upstream=SUPERVISOR)
         self.get_logger().info(
             f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
             f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}, warm "
@@ -142,50 +148,58 @@ class CoordinatorNode(Node):
         """Sim time: the tick being handled under lockstep, else the node's clock."""
         return self._now if self._now is not None else now_s(self)
 
-    def _on_status(self, msg: DcStatus) -> None:
+    def _on_status(self, dc: str, msg: DcStatus) -> None:
+        topic, now = topics.dc_status(dc), now_s(self)
+        sent = to_seconds(msg.header.stamp)
+        why = (validate.dc_status(msg, dc, self.model.dc_ids, now)
+               or self._status_order.check(dc, sent))
+        if why is not None:
+            return self.diag.dropped_message(topic, why)
+        if not self.diag.stamp_ok(topic, sent, now):
+            return None
+        self._status_order.take(dc, sent)
         # heard when it was sent (its stamp), not when this node got to it: a backlog of a dead
         # agent's statuses must not look fresh
-        sent = to_seconds(msg.header.stamp)
-        heard_at = sent if 0 < sent <= now_s(self) + 1e-6 else now_s(self)
-        if not self.roster.heard(msg.dc_id, heard_at, bool(msg.in_service), msg.applied_q,
-                                 msg.decision_id):
-            return self.diag.dropped_message(topics.dc_status(msg.dc_id),
-                                             f"unknown dc_id {msg.dc_id!r}")
+        heard_at = sent if 0 < sent <= now + 1e-6 else now
+        self.roster.heard(dc, heard_at, bool(msg.in_service), msg.applied_q, msg.decision_id)
+        # decision ids only move forward, also across a restart of this node: resume after the
+        # highest one a DC reports applying (agents refuse an older or reused id as a replay)
+        self.decision_id = max(self.decision_id, int(msg.decision_id))
         act = self.tracker.status(msg.dc_id, msg.applied_q, msg.decision_id, self.now())
         if act is not None:
             self._confirm(act)
 
     def _on_event(self, msg: FaultEvent) -> None:
-        if self.gate is not None and self._now is None:
-            self._n_events += 1
-            self._held_events.append(msg)
-            return self._try_tick()
-        if self.gate is None and not self.diag.stamp_ok(topics.EVENTS,
+        if self.lockstep is not None and self._now is None:
+            return self.lockstep.received("events", msg)
+        why = (validate.fault_event(msg, self.now(), self._buses)
+               or self._events.check(msg.kind, msg.event_id))
+        if why is not None:
+            return self.diag.dropped_message(topics.EVENTS, why)
+        if self.lockstep is None and not self.diag.stamp_ok(topics.EVENTS,
                                                         to_seconds(msg.header.stamp), self.now()):
             return None
+        if msg.kind == FaultEvent.KIND_CLEARED and self.capture.t_fault is None:
+            # joined mid-event: no pre-fault window
+            return self.diag.dropped_message(topics.EVENTS, "clearing without a fault applied")
+        self._events.take(msg.kind, msg.event_id)
         if msg.kind == FaultEvent.KIND_APPLIED:
             self.event_id = msg.event_id
             self.capture.fault_applied(msg.fault_time_s)
             self.get_logger().info(f"fault {msg.event_id} applied at bus {msg.bus}, "
                                    f"t={msg.fault_time_s:.3f}s; steady-state p_tl frozen")
-        elif msg.kind == FaultEvent.KIND_CLEARED:
-            if self.capture.t_fault is None:  # joined mid-event: no pre-fault window
-                return self.diag.dropped_message(topics.EVENTS, "clearing without a fault applied")
+        else:  # CLEARED (validate: no other kind)
             self.capture.fault_cleared(msg.clear_time_s)
             self._arm_deadline(msg.event_id)
-        else:
-            self.diag.dropped_message(topics.EVENTS, f"unknown FaultEvent kind {msg.kind}")
 
     def _on_frame(self, msg: PmuFrame) -> None:
-        if self.gate is not None and self._now is None:
-            self._n_frames += 1
-            self._held_frames.append(msg)
-            return self._try_tick()
-        if len(msg.values) != len(msg.channel_names):
-            return self.diag.dropped_message(
-                topics.FRAMES, f"{len(msg.values)} values for {len(msg.channel_names)} channels")
+        if self.lockstep is not None and self._now is None:
+            return self.lockstep.received("frames", msg)
+        why = validate.pmu_frame(msg, self.now())
+        if why is not None:
+            return self.diag.dropped_message(topics.FRAMES, why)
         self._check_channels(list(msg.channel_names))
-        if self.gate is None and not self.diag.stamp_ok(topics.FRAMES,
+        if self.lockstep is None and not self.diag.stamp_ok(topics.FRAMES,
                                                         to_seconds(msg.header.stamp), self.now()):
             return None
         got = self.capture.add_frame(to_seconds(msg.header.stamp),
@@ -193,44 +207,21 @@ class CoordinatorNode(Node):
         if got is not None:
             self._decide(got)
 
-    # -- lockstep ----------------------------------------------------------------------------
-    def _on_tick(self, msg: Float64MultiArray) -> None:
-        tick = Tick.parse(msg.data)
-        if tick is None:
-            return self.diag.dropped_message(topics.LOCKSTEP_TICK, "malformed tick")
-        if self.gate.offer(tick):
-            return self._ack()
-        self._try_tick()
+    # -- lockstep (tac_ros.lockstep.LockstepPeer) -------------------------------------------
+    def _tick_needs(self, tick: Tick) -> dict[str, int] | None:
+        """A tick is complete with its events and the frames the supervisor sent up to it."""
+        sup = self.lockstep.upstream_at(tick)
+        return None if sup is None else {"events": tick.events, "frames": sup.frames_sent}
 
-    def _on_peer_ack(self, msg: Float64MultiArray) -> None:
-        if msg.layout.dim and msg.layout.dim[0].label == SUPERVISOR and len(msg.data) >= 3:
-            self._sup_ack = list(msg.data)
-            self._try_tick()
-
-    def _try_tick(self) -> None:
-        tick, sup = self.gate.tick, self._sup_ack
-        complete = (tick is not None and self._n_events >= tick.events and sup is not None
-                    and sup[0] >= tick.t - 1e-9 and self._n_frames >= sup[2])
-        tick = self.gate.take(complete)
-        if tick is None:
-            return
-        events, self._held_events = self._held_events, []
-        frames, self._held_frames = self._held_frames, []
+    def _on_tick(self, tick: Tick, held: dict[str, list]) -> None:
         self._now = tick.t
         try:
-            for e in events:  # the plant's events of this step first, then the frames
+            for e in held["events"]:  # the plant's events of this step first, then the frames
                 self._on_event(e)
-            for f in frames:
+            for f in held["frames"]:
                 self._on_frame(f)
         finally:
             self._now = None
-        self._ack()
-
-    def _ack(self) -> None:
-        msg = Float64MultiArray(data=[self.gate.handled_t, float(self._n_frames),
-                                      float(self._n_decisions)])
-        msg.layout.dim = [MultiArrayDimension(label=COORDINATOR)]
-        self.ack_pub.publish(msg)
 
     # -- the decision ------------------------------------------------------------------------
     def _decide(self, cap: CapturedY0) -> None:
@@ -276,6 +267,7 @@ class CoordinatorNode(Node):
     def _command(self, dc: str, decision_id: int, q: float, stamp) -> None:
         cmd = SwitchCommand(decision_id=decision_id, dc_id=dc, q=float(q))
         cmd.header.stamp, cmd.header.frame_id = stamp, "coordinator"
+        sign_command(self.signer, cmd)
         self.cmd_pubs[dc].publish(cmd)
 
     def _confirm(self, act) -> None:
@@ -284,7 +276,7 @@ class CoordinatorNode(Node):
         if act.problem:
             self.get_logger().error(act.problem)
             self.diag.publish_all([self.diag.status(ERROR, act.problem, part=act.dc_id)])
-        if act.resend and self.gate is None:
+        if act.resend and self.lockstep is None:
             c = self.tracker.commanded[act.dc_id]
             self._command(act.dc_id, c.decision_id, c.q, self.get_clock().now().to_msg())
             self.get_logger().warning(f"{act.dc_id}: resent q={c.q:g} (decision "
@@ -300,6 +292,7 @@ class CoordinatorNode(Node):
             self._command(dc, msg.decision_id, q, stamp)
             self.tracker.sent(dc, msg.decision_id, q, self.now())
         self._n_decisions += 1
+        sign_decision(self.signer, msg)
         self.decision_pub.publish(msg)
         self.last_decision = msg
 

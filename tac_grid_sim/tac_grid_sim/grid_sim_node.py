@@ -16,22 +16,22 @@ import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
 
 from tac.errors import ConfigError, SimulationError, TacError
 from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
-from tac.runtime.lockstep import PlantBarrier, Tick
-from tac.runtime.plant import PlantRunner, fleet_configs
+from tac.runtime.plant import PlantLoop, PlantRunner, fleet_configs
 from tac_msgs.msg import DcStatus, FaultEvent, PmuSample
 from tac_msgs.srv import InjectFault
-from tac_ros import qos, topics
+from tac_ros import qos, topics, validate
 from tac_ros.convert import to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
+from tac_ros.lockstep import LockstepPlant
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
 
 BEHIND = 0.95  #: a recent real-time factor below this share of the asked one is "behind"
+CATCH_UP = 2  #: most steps one pacing tick takes to make up for late ticks
 
 
 def _locked(method):
@@ -53,24 +53,28 @@ class GridSimNode(Node):
         t0 = time.perf_counter()
         engine = make_engine(p.engine, self.case, p.operating_condition or None)
         self.step_s = p.step_s or engine.dt
-        self.plant = PlantRunner(self.case, engine, fleet_configs(self.case, p.pmu_config),
-                                 self.step_s)
+        runner = PlantRunner(self.case, engine, fleet_configs(self.case, p.pmu_config),
+                             self.step_s)
+        self.plant = PlantLoop(runner, ahead=not p.lockstep)  # lockstep: step by step
         self.get_logger().info(f"{p.engine} engine ready in {time.perf_counter() - t0:.1f}s "
                                f"({self.case.case_id}, OC {engine.oc.name}, "
-                               f"{len(self.plant.fleet.streams)} PMUs, DCs {self.case.dc_ids})")
+                               f"{len(runner.fleet.streams)} PMUs, DCs {self.case.dc_ids})")
         self.diag = Diagnostics(self)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
-        self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.PMU)
-                         for pid in self.plant.fleet.streams}
+        self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.pmu(p.lockstep))
+                         for pid in runner.fleet.streams}
         # inputs in a callback group of their own, so that a multi-threaded executor serves them
         # while the plant is behind real time (its step timer always due); the plant is shared
         # under a lock
         self._lock = threading.RLock()
         inputs = MutuallyExclusiveCallbackGroup()
-        for dc in self.case.dc_ids:
-            self.create_subscription(DcStatus, topics.dc_status(dc), self._on_status, qos.RELIABLE,
+        for dc in self.case.dc_ids:  # each topic knows its DC: another DC's id on it is refused
+            self.create_subscription(DcStatus, topics.dc_status(dc),
+                                     functools.partial(self._on_status, dc), qos.RELIABLE,
                                      callback_group=inputs)
+        self._status_order = validate.InOrder()  # per DC: an older status never undoes a newer
+        self._buses = set(self.case.network["buses"])
         self.create_service(InjectFault, topics.INJECT_FAULT, self._on_inject,
                             callback_group=inputs)
         if p.fault_bus:
@@ -83,98 +87,64 @@ class GridSimNode(Node):
         self._wall0, self._sim0, self._steps = time.perf_counter(), self.plant.t, 0
         self._pace_wall, self._pace_sim, self._behind = self._wall0, self._sim0, False
         period = self.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
-        self.barrier: PlantBarrier | None = None
+        self.lockstep: LockstepPlant | None = None
         self._n_samples = self._n_events = 0
         self._owed = False  # lockstep: the pacing timer fired while the barrier was closed
-        if p.lockstep:
-            self.barrier = PlantBarrier(list(self.case.dc_ids))
-            self.tick_pub = self.create_publisher(Float64MultiArray, topics.LOCKSTEP_TICK, qos.TICK)
-            self.create_subscription(Float64MultiArray, topics.LOCKSTEP_ACK, self._on_ack, qos.ACK)
-            self._tick_wall = self._last_progress = time.perf_counter()
-            self.create_timer(0.25, self._watchdog)  # wall clock: this node is not on sim time
+        if p.lockstep:  # tick/ack wiring, retransmission and the silent-peer timeout
+            self.lockstep = LockstepPlant(self, self.case.dc_ids, self.diag, p.lockstep_timeout_s,
+                                          self._maybe_step, self._lock)
             if period == 0.0:
                 period = 0.05  # as fast as the acks allow: they drive the steps, not the timer
         self.timer = self.create_timer(period, self._step)
         self._publish_clock()
-        if self.barrier is not None:
-            self._publish_tick()
         self.get_logger().info(f"grid_sim up: {p.model_dump()}")
 
     # -- inputs ------------------------------------------------------------------------------
     @_locked
-    def _on_status(self, msg: DcStatus) -> None:
-        self._heard.add(msg.dc_id)
-        if msg.dc_id not in self.case.dc_ids or msg.applied_q not in (0.0, 1.0):
-            return self.diag.dropped_message(topics.dc_status(msg.dc_id),
-                                             f"dc_id {msg.dc_id!r} / q {msg.applied_q!r} invalid")
-        if not self.diag.stamp_ok(topics.dc_status(msg.dc_id), to_seconds(msg.header.stamp),
-                                  self.plant.t):
+    def _on_status(self, dc: str, msg: DcStatus) -> None:
+        topic, sent = topics.dc_status(dc), to_seconds(msg.header.stamp)
+        why = (validate.dc_status(msg, dc, self.case.dc_ids, self.plant.t)
+               or self._status_order.check(dc, sent))
+        if why is not None:
+            return self.diag.dropped_message(topic, why)
+        if not self.diag.stamp_ok(topic, sent, self.plant.t):
             return None  # an agent on wall time: its latencies would be meaningless
-        q = msg.applied_q if msg.in_service else 0.0
-        if self.plant.set_q(msg.dc_id, q):
-            self.get_logger().info(f"t={self.plant.t:.3f}s {msg.dc_id} q={q:g} "
-                                   f"(decision {msg.decision_id})")
-        if self.barrier is not None:
-            self.barrier.status_heard(msg.dc_id, msg.decision_id)
+        self._status_order.take(dc, sent)
+        self._heard.add(dc)
+        self.plant.set_q(dc, msg.applied_q if msg.in_service else 0.0, msg.decision_id)
+        if self.lockstep is not None:
+            self.lockstep.status_heard(dc, msg.decision_id)
             self._maybe_step()
 
-    # -- lockstep ----------------------------------------------------------------------------
-    def _publish_tick(self) -> None:
-        tick = Tick(self.plant.t, self._n_samples, self._n_events)
-        self.tick_pub.publish(Float64MultiArray(data=tick.data()))
-        self._tick_wall = time.perf_counter()
-
-    @_locked
-    def _on_ack(self, msg: Float64MultiArray) -> None:
-        role = msg.layout.dim[0].label if msg.layout.dim else ""
-        if not self.barrier.ack(role, list(msg.data)):
-            return self.diag.dropped_message(topics.LOCKSTEP_ACK, f"bad ack from {role!r}")
-        self._maybe_step()
-
-    def _open(self) -> bool:
-        return not self.barrier.blocking(self.plant.t, self._n_samples)
-
+    # -- lockstep (tac_ros.lockstep.LockstepPlant) ---------------------------------------------
     def _maybe_step(self) -> None:
-        if self._owed and self.started and not self.done and self._open():
+        """An ack or a dropped peer may have opened the barrier: take the step owed, if any."""
+        if self._owed and self.started and not self.done and self.lockstep.is_open():
             self._owed = False
             self._step()
-
-    @_locked
-    def _watchdog(self) -> None:
-        """Lockstep, wall clock: republish the tick a peer may have missed; drop silent peers."""
-        if self.done or not self.started:
-            return
-        blocking = self.barrier.blocking(self.plant.t, self._n_samples)
-        if not blocking:
-            return
-        now = time.perf_counter()
-        if now - self._last_progress > self.params.lockstep_timeout_s:
-            self.get_logger().warning(
-                f"lockstep: no ack from {blocking} at t={self.plant.t:.3f}s for "
-                f"{self.params.lockstep_timeout_s:.0f}s; dropped from the barrier (this run is "
-                "no longer guaranteed deterministic)")
-            self.barrier.drop(blocking)
-            self._last_progress = now
-            return self._maybe_step()
-        if now - self._tick_wall > 0.5:
-            self._publish_tick()
 
     @_locked
     def _on_inject(self, req: InjectFault.Request, res: InjectFault.Response):
         p = self.params
         if self.done:
             res.accepted, res.message = False, f"the plant has finished (t={self.plant.t:.3f}s)"
-            self.get_logger().info(f"inject fault refused: {res.message}")
+            self.diag.dropped_message(topics.INJECT_FAULT, res.message)  # every refusal: WARN
             return res
-        start = req.at_time_s if req.at_time_s > 0 else self.plant.t + self.step_s
+        why = validate.fault_request(req, self._buses, p.horizon_s)
+        if why is not None:  # malformed: refused, WARN on /diagnostics
+            res.accepted, res.message = False, why
+            self.diag.dropped_message(topics.INJECT_FAULT, why)
+            return res
         dur = req.duration_s if req.duration_s > 0 else p.fault_duration_s
         try:
+            start = req.at_time_s if req.at_time_s > 0 else self.plant.next_start()
             fault = Fault(int(req.bus), start, start + dur, req.impedance_pu or None)
             res.event_id = self.plant.schedule_fault(fault)
             res.accepted, res.message = True, f"fault at bus {req.bus} from t={start:.3f}s"
-        except (TacError, ValueError) as exc:
+            self.get_logger().info(f"inject fault: {res.message}")
+        except (TacError, ValueError) as exc:  # not now (a fault on, a time past) or not here
             res.accepted, res.message = False, str(exc)
-        self.get_logger().info(f"inject fault: {res.message}")
+            self.diag.dropped_message(topics.INJECT_FAULT, res.message)
         return res
 
     # -- the loop ----------------------------------------------------------------------------
@@ -184,9 +154,11 @@ class GridSimNode(Node):
     def _graph_ready(self) -> bool:
         agents = set(self.case.dc_ids) <= self._heard
         peers = self.event_pub.get_subscription_count() > 0 and all(
-            p.get_subscription_count() > 0 for p in self.pmu_pubs.values())
+            p.get_subscription_count() > 0 for p in self.pmu_pubs.values()) and (
+            self.lockstep is None or self.lockstep.peers_subscribed())
         if agents and peers:
-            self.get_logger().info("graph ready: all agents heard, events and PMUs subscribed")
+            self.get_logger().info("graph ready: all agents heard, events and PMUs subscribed"
+                                   + (", lockstep ticks subscribed" if self.lockstep else ""))
             return True
         if time.perf_counter() - self._created > self.params.wait_for_graph_s:
             self.get_logger().warning(
@@ -203,24 +175,39 @@ class GridSimNode(Node):
             if not self._graph_ready():
                 return
             self.started = True
-            self._wall0 = self._last_progress = self._pace_wall = time.perf_counter()
-            if self.barrier is not None:
-                self._publish_tick()
+            self._wall0 = self._pace_wall = time.perf_counter()
+            if self.lockstep is not None:
+                self.lockstep.start(self.plant.t, self._n_samples, self._n_events)
                 self._owed = True
                 return self._maybe_step()
-        if self.barrier is not None:
-            if not self._open():
-                self._owed = True
-                return
-            self._last_progress = time.perf_counter()
+        if self.lockstep is not None and not self.lockstep.is_open():
+            self._owed = True
+            return
+        for _ in range(self._due_steps()):
+            if self.done:
+                break
+            self._step_once()
+
+    def _due_steps(self) -> int:
+        """Steps to take at this tick: one, or up to CATCH_UP when the plant is behind its pace
+        (a late tick is made up, not lost: the real-time factor holds over the run)."""
+        rtf = self.params.real_time_factor
+        if self.lockstep is not None or rtf <= 0:
+            return 1
+        behind = (time.perf_counter() - self._wall0) * rtf - (self.plant.t - self._sim0)
+        return 1 + min(max(int(behind / self.step_s), 0), CATCH_UP - 1)
+
+    def _step_once(self) -> None:
         try:
-            out = self.plant.step()
+            out, applied = self.plant.take(until=self.params.horizon_s)
         except SimulationError as exc:
             self.get_logger().error(f"simulation failed: {exc}")
             self.diag.publish(2, f"simulation failed: {exc}")
             return self._finish(failed=str(exc))
         self._steps += 1
         self._publish_clock()
+        for t, dc, q, decision in applied:
+            self.get_logger().info(f"t={t:.3f}s {dc} q={q:g} (decision {decision})")
         for ev in out.events:
             msg = FaultEvent(event_id=ev.event_id, kind=ev.kind, bus=ev.bus,
                              fault_time_s=ev.fault.t_fault, clear_time_s=ev.fault.t_clear)
@@ -236,8 +223,8 @@ class GridSimNode(Node):
             self._report_pace()
         if self.plant.t >= self.params.horizon_s - 1e-9:
             return self._finish()
-        if self.barrier is not None:
-            self._publish_tick()
+        if self.lockstep is not None:
+            self.lockstep.tick(self.plant.t, self._n_samples, self._n_events)
             if self.params.real_time_factor == 0:
                 self._owed = True  # as fast as possible: the next ack completing steps on
 
@@ -249,7 +236,7 @@ class GridSimNode(Node):
         self._pace_sim, self._pace_wall = self.plant.t, now
         values = {"t": f"{self.plant.t:.3f}", "rtf": f"{self.rtf():.3f}",
                   "rtf_recent": f"{recent:.3f}", "target_rtf": f"{want:g}"}
-        if want > 0 and self.barrier is None and recent < BEHIND * want:
+        if want > 0 and self.lockstep is None and recent < BEHIND * want:
             if not self._behind:
                 self.get_logger().warning(f"t={self.plant.t:.3f}s falling behind: real-time "
                                           f"factor {recent:.2f} < {want:g} asked")
@@ -266,13 +253,14 @@ class GridSimNode(Node):
     def _finish(self, failed: str = "") -> None:
         self.done = True
         self.timer.cancel()
+        if self.lockstep is not None:
+            self.lockstep.stop()
         res = self.plant.result()
+        self.plant.close()
         self.get_logger().info(f"horizon reached: t={self.plant.t:.3f}s S={res['S']:.6g} "
                                f"(from t0={res['t0']:.3f}s), real-time factor {self.rtf():.2f}")
         if self.params.result_path:
-            lockstep = None
-            if self.barrier is not None:
-                lockstep = {"dropped": sorted(self.barrier.dropped)}
+            lockstep = self.lockstep.summary() if self.lockstep is not None else None
             write_result(Path(self.params.result_path), res, self.rtf(), failed,
                          self.case.case_id, lockstep)
 

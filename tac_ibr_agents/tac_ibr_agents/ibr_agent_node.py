@@ -1,5 +1,7 @@
 """`ibr_agent` node: one per DC. Applies q after the injected command latency, heartbeats its
-DcStatus, and can be taken out of service at runtime. Logic: tac.runtime.AgentCore."""
+DcStatus, and can be taken out of service at runtime; a command not signed by the coordinator's
+key (verify_key) is refused, ERROR on /diagnostics. Logic: tac.runtime.AgentCore and
+tac.runtime.auth."""
 
 from __future__ import annotations
 
@@ -8,19 +10,20 @@ import sys
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from tac.errors import ConfigError
 from tac.grid.case import load_case
 from tac.runtime import AgentCore, Command
-from tac.runtime.lockstep import NO_DUE, TOL, Tick, TickGate, agent_role
+from tac.runtime.lockstep import NO_DUE, TOL, Tick, agent_role
 from tac_msgs.msg import DcStatus, SwitchCommand
 from tac_msgs.srv import SetInService
-from tac_ros import qos, topics
+from tac_ros import qos, topics, validate
 from tac_ros.convert import now_s, to_seconds
 from tac_ros.diagnostics import Diagnostics
+from tac_ros.lockstep import LockstepPeer
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import IbrAgentParams, latency
+from tac_ros.security import check_command, verifier_for
 
 
 class IbrAgentNode(Node):
@@ -35,6 +38,8 @@ class IbrAgentNode(Node):
         self.core = AgentCore(p.dc_id, latency(p.command_latency, "command_latency"),
                               in_service=p.in_service, seed=p.seed)
         self.diag = Diagnostics(self)
+        self.core.verifier = verifier_for(self, self.diag, p.verify_key, p.insecure,
+                                          p.command_window_s)
         # the agent's names are the graph's (<graph ns>/ibr/<dc>/...), wherever the agent runs
         gns = topics.agent_graph_namespace(self.get_namespace(), p.dc_id)
         self.cmd_topic = topics.join(gns, topics.q_cmd(p.dc_id))
@@ -49,14 +54,11 @@ class IbrAgentNode(Node):
         self._hello = self.create_timer(0.25, self._say_hello,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._due_timer = None  # one-shot, at the next command's due time (no polling)
-        self.gate: TickGate | None = None
-        self._n_cmds = 0
+        self.lockstep: LockstepPeer | None = None
         if p.lockstep:  # commands are applied on the plant's ticks, at stamp + latency
-            self.gate = TickGate()
-            self.ack_pub = self.create_publisher(Float64MultiArray,
-                                                 topics.join(gns, topics.LOCKSTEP_ACK), qos.ACK)
-            self.create_subscription(Float64MultiArray, topics.join(gns, topics.LOCKSTEP_TICK),
-                                     self._on_tick, qos.TICK)
+            self.lockstep = LockstepPeer(self, agent_role(p.dc_id), self.diag,
+                                         handle=self._on_tick, report=self._lockstep_report,
+                                         graph_ns=gns)
         self.get_logger().info(f"ibr_agent up: {p.model_dump()}")
 
     def _say_hello(self) -> None:
@@ -67,7 +69,8 @@ class IbrAgentNode(Node):
         self._publish_status()
 
     def _on_cmd(self, msg: SwitchCommand) -> None:
-        self._n_cmds += 1  # lockstep: every message counts (the coordinator counts what it sent)
+        if self.lockstep is not None:  # every message counts (the coordinator counts its sends)
+            self.lockstep.received("commands")
         self._command(msg)
         self._step()
 
@@ -77,21 +80,28 @@ class IbrAgentNode(Node):
             return self.diag.dropped_message(topic, f"dc_id {msg.dc_id!r} is not {self.params.dc_id!r}")
         if not math.isfinite(msg.q) or msg.q not in (0.0, 1.0):
             return self.diag.dropped_message(topic, f"q={msg.q!r} is not 0 or 1")
+        why = validate.stamp(msg.header.stamp)  # (its window is the verifier's)
+        if why is not None:
+            return self.diag.dropped_message(topic, why)
         now = now_s(self)
         stamp = to_seconds(msg.header.stamp) or now
         if not self.diag.stamp_ok(topic, stamp, now):
             return None
-        if self.gate is not None:
+        why = check_command(self.core, msg, self.get_clock().now().nanoseconds)
+        if why is not None:  # not the coordinator's, or not now: never queued
+            return self.diag.rejected_command(topic, why)
+        if self.lockstep is not None:
             now = stamp  # lockstep: due exactly at stamp + latency, whatever this clock reads
         if not self.core.command(Command(msg.decision_id, msg.q, stamp), now):
             why = "out of service" if not self.core.in_service else "lost (injected loss)"
             self.get_logger().info(f"command {msg.decision_id} not applied: {why}")
 
     def _step(self) -> None:
-        if self.gate is not None:
-            if self.gate.handled_t is not None and self.core.step(self.gate.handled_t + TOL):
+        if self.lockstep is not None:  # applied at the last tick handled, acked at once
+            t = self.lockstep.handled_t
+            if t is not None and self.core.step(t + TOL):
                 self._publish_status()
-            return self._ack()
+            return self.lockstep.ack()
         if self.core.step(now_s(self)):
             self._publish_status()
             self.get_logger().info(f"t={now_s(self):.3f}s applied q={self.core.q:g} (decision "
@@ -108,25 +118,16 @@ class IbrAgentNode(Node):
         if due is not None:
             self._due_timer = self.create_timer(max(due - now_s(self), 1e-6), self._step)
 
-    # -- lockstep ----------------------------------------------------------------------------
-    def _on_tick(self, msg: Float64MultiArray) -> None:
-        tick = Tick.parse(msg.data)
-        if tick is None:
-            return self.diag.dropped_message("lockstep tick", "malformed tick")
-        if self.gate.offer(tick):
-            return self._ack()
-        self.gate.take(True)
-        self._step()
+    # -- lockstep (tac_ros.lockstep.LockstepPeer) -------------------------------------------
+    def _on_tick(self, tick: Tick, held: dict[str, list]) -> None:
+        """Apply every command due at or before the tick (the peer acks after)."""
+        if self.core.step(tick.t + TOL):
+            self._publish_status()
 
-    def _ack(self) -> None:
-        if self.gate.handled_t is None:
-            return
+    def _lockstep_report(self) -> dict:
         due = self.core.queue.next_due()
-        msg = Float64MultiArray(data=[self.gate.handled_t, float(self._n_cmds),
-                                      float(self.core.decision_id),
-                                      NO_DUE if due is None else due])
-        msg.layout.dim = [MultiArrayDimension(label=agent_role(self.params.dc_id))]
-        self.ack_pub.publish(msg)
+        return {"applied_decision_id": self.core.decision_id,
+                "next_due": NO_DUE if due is None else due}
 
     def _on_params(self, p: IbrAgentParams, changed: set[str]) -> None:
         """Tunable while running: the injected latency and the in-service flag."""

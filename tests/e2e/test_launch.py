@@ -17,6 +17,7 @@ def _graph(tmp_path, repo):
     g = tmp_path / "graph.yaml"
     g.write_text(f"""
 case: kundur
+keys: auto
 nodes:
   - package: tac_grid_sim
     executable: grid_sim

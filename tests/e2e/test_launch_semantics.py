@@ -78,13 +78,13 @@ def test_graph_defaults_and_respawn_rules(tmp_path, repo):
     from tac_ros.graph import load_graph, processes
 
     g = tmp_path / "g.yaml"
-    g.write_text("case: kundur\nnodes:" + _plant(repo, "horizon_s: 1.0")
+    g.write_text("case: kundur\nkeys: auto\nnodes:" + _plant(repo, "horizon_s: 1.0")
                  + _agent(repo, "dc6", "respawn: true, respawn_delay: 0.5,") + _agent(repo, "dc7"))
     plant, dc6, dc7 = processes(load_graph(g), str(g))
     assert (plant.required, plant.respawn) == (True, False)
     assert (dc6.required, dc6.respawn, dc6.respawn_delay) == (False, True, 0.5)
     assert (dc7.required, dc7.respawn) == (False, False)
-    g.write_text("case: kundur\nnodes:" + _plant(repo, "horizon_s: 1.0").replace(
+    g.write_text("case: kundur\nkeys: auto\nnodes:" + _plant(repo, "horizon_s: 1.0").replace(
         "executable: grid_sim", "executable: grid_sim\n    respawn: true"))
     with pytest.raises(ConfigError, match="respawn needs required: false"):
         load_graph(g)
@@ -96,7 +96,7 @@ def test_graph_defaults_and_respawn_rules(tmp_path, repo):
 def test_killed_agents_are_tolerated_or_respawned_and_the_plant_reaches_its_horizon(
         ros, tmp_path, repo):
     g = tmp_path / "graph.yaml"
-    g.write_text("case: kundur\nnodes:"
+    g.write_text("case: kundur\nkeys: auto\nnodes:"
                  + _plant(repo, f"fault_bus: 8, horizon_s: 10.0, result_path: {tmp_path}/run")
                  + _agent(repo, "dc6", "respawn: true, respawn_delay: 0.5,")
                  + _agent(repo, "dc7") + _agent(repo, "dc9"))
@@ -139,7 +139,7 @@ def test_killed_agents_are_tolerated_or_respawned_and_the_plant_reaches_its_hori
 @pytest.mark.andes
 def test_a_killed_required_node_stops_the_graph(tmp_path, repo):
     g = tmp_path / "graph.yaml"
-    g.write_text("case: kundur\nnodes:" + _plant(repo, "horizon_s: 30.0, wait_for_graph_s: 60.0")
+    g.write_text("case: kundur\nkeys: auto\nnodes:" + _plant(repo, "horizon_s: 30.0, wait_for_graph_s: 60.0")
                  + _agent(repo, "dc6"))
     launch = Proc([*TAC, "launch", str(g)])
     try:

@@ -65,7 +65,7 @@ def test_agent_out_of_service_is_left_out(ros, repo):
     assert all(q == 0.0 for _, dc, q in sim.plant.q_log if dc == agent.params.dc_id)
 
 
-def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_path):
+def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_path, tac_keys):
     import rclpy
     from rclpy.parameter import Parameter
 
@@ -90,7 +90,8 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
     replay = RosHarness()
     try:
         lone = replay.add(CoordinatorNode(context=replay.context, parameter_overrides=[
-            Parameter("case", value="kundur"), Parameter("use_sim_time", value=True)]))
+            Parameter("case", value="kundur"), Parameter("use_sim_time", value=True),
+            Parameter("signing_key", value=str(tac_keys.private))]))
         wanted = ("/clock", "/grid/events", "/supervisor/frames", "/ibr/")
         msgs = [m for m in read_bag(tmp_path / "bag") if m.topic.startswith(wanted)]
         player = BagPlayer(replay.node("player"), msgs, rate=4.0)
@@ -104,7 +105,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
         replay.close()
 
 
-def test_malformed_frame_is_dropped_with_a_diagnostic(ros):
+def test_malformed_frame_is_dropped_with_a_diagnostic(ros, tac_keys):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.parameter import Parameter
 
@@ -112,7 +113,9 @@ def test_malformed_frame_is_dropped_with_a_diagnostic(ros):
     from tac_msgs.msg import PmuFrame
 
     coord = ros.add(CoordinatorNode(context=ros.context,
-                                    parameter_overrides=[Parameter("case", value="kundur")]))
+                                    parameter_overrides=[Parameter("case", value="kundur"),
+                                                         Parameter("signing_key",
+                                                                   value=str(tac_keys.private))]))
     probe = ros.node("probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)

@@ -1,6 +1,6 @@
 """The graph as a hardware-in-the-loop user drives it: WECC-179 on the batch engine with a fault
 injected through the plant's service, an agent lost before the fault (excluded, and said so on
-/diagnostics), and two namespaced graphs side by side in one domain."""
+/diagnostics), two namespaced graphs side by side in one domain, and a foreign command refused."""
 
 from __future__ import annotations
 
@@ -67,7 +67,8 @@ def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros, repo):
 
 def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros, repo):
     graph = repo / "config" / "graph" / "kundur.yaml"
-    common = {"real_time_factor": 0.0, "horizon_s": 3.0, "wait_for_graph_s": 30.0}
+    common = {"real_time_factor": 1.0, "horizon_s": 5.0, "wait_for_graph_s": 30.0}  # paced:
+    # as fast as possible, a plant can outrun its decision (nothing waits for it)
     a = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 8}}, "/area_a")
     b = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 0}}, "/area_b")
     assert "/area_a/ibr/dc6/ibr_agent" in a and "/area_b/grid_sim" in b
@@ -82,9 +83,13 @@ def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros, repo):
         sb.plant.t, abs=0.2)
 
 
-def test_a_foreign_command_is_caught_reported_and_undone(ros, repo):
-    """Someone else on the domain switches a DC off after the decision: the coordinator sees
-    the DC's status differ from its command, says so (ERROR), and sends its q again."""
+def test_a_foreign_command_is_refused_and_a_dc_that_loses_its_q_is_caught_and_resent(ros, repo):
+    """Someone else on the domain switches a DC off after the decision: the agent refuses the
+    unsigned command outright (ERROR on /diagnostics naming the topic and the reason), and the DC
+    keeps its q. A DC that loses its q all the same (here its state is reset under the agent) is
+    caught by the coordinator's confirm logic: the DC's status differs from its command (ERROR),
+    and the command is sent again (same decision, fresh stamp: a retransmission the agent
+    accepts)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
     from tac_msgs.msg import SwitchCommand
@@ -107,10 +112,46 @@ def test_a_foreign_command_is_caught_reported_and_undone(ros, repo):
     forged = SwitchCommand(decision_id=999, dc_id=dc, q=0.0)
     forged.header.stamp = agent.get_clock().now().to_msg()
     pub.publish(forged)
-    assert ros.spin_until(lambda: agent.core.decision_id == 999, 10.0)  # it was applied...
 
-    def flagged():
-        return any(s.level == DiagnosticStatus.ERROR and s.hardware_id == dc
-                   and "decision 999" in s.message for a in diags for s in a.status)
-    assert ros.spin_until(flagged, 20.0), "the coordinator did not notice"
-    assert ros.spin_until(lambda: agent.core.q == 1.0, 20.0), "...and was not undone"
+    def error(by, *words):
+        return any(s.level == DiagnosticStatus.ERROR and s.name.startswith(by)
+                   and all(w in s.message for w in words) for a in diags for s in a.status)
+    assert ros.spin_until(lambda: error(f"/ibr/{dc}/ibr_agent", f"/ibr/{dc}/q_cmd", "unsigned"),
+                          10.0), "the agent did not report the refused command"
+    ros.spin_for(0.5)
+    assert (agent.core.q, agent.core.decision_id) == (1.0, d.decision_id)  # never applied
+
+    agent.core.q = 0.0  # the DC loses its q (not through a command)
+    assert ros.spin_until(lambda: error("/coordinator", f"{dc} applied q=0",
+                                        f"decision {d.decision_id}"), 20.0), \
+        "the coordinator did not notice"
+    assert ros.spin_until(lambda: agent.core.q == 1.0, 20.0), "...and did not send it again"
+    assert agent.core.verifier.retransmissions >= 1 and agent.core.decision_id == d.decision_id
+
+
+def test_a_restarted_coordinator_resumes_decision_ids_and_its_commands_are_accepted(ros, repo):
+    """The coordinator dies after a decision and is started again (no state): its decision ids
+    resume after the highest one the DCs report, so the agents accept its next decision instead
+    of refusing it as a replay of an older id."""
+    from tac_ros.testing import rebuild_node
+
+    graph = repo / "config" / "graph" / "kundur.yaml"
+    extra = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": 6.5, "fault_bus": 8}}
+    nodes = _build(ros, graph, extra)
+    old = nodes["/coordinator"]
+    assert ros.spin_until(lambda: old.last_decision is not None, 120.0)
+    first = old.last_decision.decision_id
+    ros.kill(old)
+    new = rebuild_node(ros, graph, old, extra)
+    sim = nodes["/grid_sim"]
+    assert ros.spin_until(lambda: new.decision_id >= first, 10.0)  # heard from the DCs
+    probe = ros.node("restart_probe")
+    start = max(sim.plant.t + 1.2, 4.0)  # after a steady-state window of the new coordinator
+    assert _inject(ros, probe, 8, at=start).accepted
+    assert ros.spin_until(lambda: new.last_decision is not None, 60.0)
+    second = new.last_decision.decision_id
+    assert second == first + 1
+    agents = [n for name, n in nodes.items() if name.endswith("/ibr_agent")]
+    assert ros.spin_until(lambda: all(a.core.decision_id == second for a in agents), 10.0), \
+        [a.core.decision_id for a in agents]
+    assert all(a.diag.rejected == 0 for a in agents)

@@ -1,10 +1,20 @@
-"""Lockstep (tac.runtime.lockstep): the whole graph in one process on Kundur, run twice with the
-same seed and a command latency off the plant's step grid, gives the same applied-q step times
-and the same Total Action; each command lands at the first plant step at or after its due time."""
+"""Lockstep (tac.runtime.lockstep over tac_ros.lockstep) with the whole Kundur graph in one process.
+
+* Run twice with the same seed and a command latency off the plant's step grid, it gives the same
+  applied-q step times and the same Total Action; each command lands at the first plant step at
+  or after its due time.
+* A tick and two acks swallowed on purpose (the publisher drops them once): the plant republishes
+  its tick while it waits, the peers answer the repeat, and the run is exactly the undisturbed one.
+* A SwitchCommand swallowed (a data message, counted but never replayed): the plant stops waiting
+  after its timeout and says, on /diagnostics and in its result, which peer lacked what.
+"""
 
 from __future__ import annotations
 
 import math
+import time
+from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -12,46 +22,111 @@ pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
 HORIZON = 3.0
 LATENCY = 0.149  # not a multiple of the plant step (1/30 s)
+CLEAR = 2.05  # fault at bus 8 from 2.0 s, cleared 50 ms later
+REPO = Path(__file__).resolve().parents[2]
 
 
-def _run_once(repo, rtf: float = 0.5):
+def _swallow(pub, when):
+    """Make ``pub`` drop the first message for which ``when(msg)`` holds (as a lossy transport
+    would); the list of messages it dropped."""
+    publish, gone = pub.publish, []
+
+    def lossy(msg):
+        if not gone and when(msg):
+            return gone.append(msg)
+        return publish(msg)
+
+    pub.publish = lossy
+    return gone
+
+
+def _run_once(tamper=None, timeout_s: float = 30.0):
+    """One lockstep run (plant as fast as the barrier allows); ``tamper(nodes)`` before it starts."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     from tac_ros.convert import to_seconds
-    from tac_ros.graph import load_graph
-    from tac_ros.inprocess import build_nodes
-    from tac_ros.testing import RosHarness
+    from tac_ros.testing import RosHarness, build_graph, require_ros
 
-    spec = load_graph(repo / "config" / "graph" / "kundur.yaml")
+    require_ros()
     extra = {k: {"lockstep": True} for k in ("grid_sim", "supervisor", "coordinator",
                                              "ibr_agent")}
-    extra["grid_sim"].update(real_time_factor=rtf, horizon_s=HORIZON, fault_bus=8,
-                             wait_for_graph_s=60.0)
+    extra["grid_sim"].update(real_time_factor=0.0, horizon_s=HORIZON, fault_bus=8,
+                             wait_for_graph_s=60.0, lockstep_timeout_s=timeout_s)
     extra["ibr_agent"]["command_latency"] = str(LATENCY)
-    h = RosHarness(multithreaded=True)
+    h = RosHarness()
     try:
-        nodes = {n.get_fully_qualified_name().lstrip("/"): h.add(n)
-                 for n in build_nodes(spec, h.context, extra=extra)}
+        nodes = {k.lstrip("/"): v for k, v in build_graph(h, REPO / "config" / "graph" /
+                                                          "kundur.yaml", extra=extra).items()}
+        diags = []
+        h.node("probe").create_subscription(DiagnosticArray, "/diagnostics", diags.append, 500)
+        tampered = tamper(nodes) if tamper else None
         sim = nodes["grid_sim"]
+        t0 = time.perf_counter()
         assert h.spin_until(lambda: sim.done, 240.0), f"plant stuck at t={sim.plant.t:.3f}"
+        wall = time.perf_counter() - t0
+        h.spin_for(0.2)  # the last diagnostics
         d = nodes["coordinator"].last_decision
         assert d is not None, "no decision"
-        assert not sim.barrier.dropped, f"peers dropped from the barrier: {sim.barrier.dropped}"
         # DCs switched at one step may reach the plant in either order: compare the sets
-        return (sorted(sim.plant.q_log), sim.plant.result()["S"], to_seconds(d.header.stamp),
-                list(d.q), sim.step_s)
+        return SimpleNamespace(
+            q_log=sorted(tuple(x) for x in sim.plant.result()["q_log"]),
+            S=sim.plant.result()["S"], stamp=to_seconds(d.header.stamp), q=list(d.q),
+            step=sim.step_s, lockstep=sim.lockstep.summary(), tampered=tampered, wall=wall,
+            errors=[st.message for a in diags for st in a.status if st.level == b"\x02"])
     finally:
         h.close()
 
 
-def test_lockstep_same_seed_same_applied_steps_and_ta(repo):
-    a = _run_once(repo)
-    b = _run_once(repo)
-    q_log_a, S_a, stamp, q, step = a
-    assert q_log_a, "no q applied"
-    assert q_log_a == b[0], (q_log_a, b[0])
-    assert S_a == b[1]
-    assert stamp == b[2] and q == b[3]
+@pytest.fixture(scope="module")
+def reference():
+    return _run_once()
+
+
+def test_lockstep_same_seed_same_applied_steps_and_ta(reference):
+    a, b = reference, _run_once()
+    assert a.q_log, "no q applied"
+    assert not a.lockstep["dropped"] and not b.lockstep["dropped"], (a.lockstep, b.lockstep)
+    assert a.q_log == b.q_log, (a.q_log, b.q_log)
+    assert a.S == b.S
+    assert a.stamp == b.stamp and a.q == b.q
+    assert a.lockstep["ticks"] == round(HORIZON / a.step)  # tick 0 and one per step but the last
     # every applied q sits on the first plant step at or after decision stamp + latency
-    due = stamp + LATENCY
-    want = math.ceil(due / step - 1e-6) * step
-    for t, _, _ in q_log_a:
+    due = a.stamp + LATENCY
+    want = math.ceil(due / a.step - 1e-6) * a.step
+    for t, _, _ in a.q_log:
         assert t == pytest.approx(want, abs=1e-9), (t, due, want)
+
+
+def test_lost_tick_and_acks_are_retransmitted_and_change_nothing(reference):
+    def tamper(nodes):
+        agent = next(v for k, v in nodes.items() if k.startswith("ibr/"))
+        return {  # the tick after the clearing, the decision's ack, an agent's ack of applying
+            "tick": _swallow(nodes["grid_sim"].lockstep.pub, lambda m: m.t_s >= CLEAR),
+            "coordinator ack": _swallow(nodes["coordinator"].lockstep.pub,
+                                        lambda m: m.decisions_sent == 1),
+            "agent ack": _swallow(agent.lockstep.pub, lambda m: m.applied_decision_id == 1),
+        }
+
+    r = _run_once(tamper)
+    assert all(r.tampered.values()), f"not swallowed: {[k for k, v in r.tampered.items() if not v]}"
+    assert r.lockstep["retransmits"] >= 3, r.lockstep
+    assert not r.lockstep["dropped"] and not r.errors, (r.lockstep, r.errors)
+    assert (r.q_log, r.S, r.stamp, r.q) == (reference.q_log, reference.S, reference.stamp,
+                                            reference.q)
+
+
+def test_lost_command_stops_the_barrier_loudly_naming_what_is_missing(reference):
+    dc = reference.q_log[0][1]  # a DC the decision switches on
+
+    def tamper(nodes):
+        return _swallow(nodes["coordinator"].cmd_pubs[dc], lambda m: True)
+
+    r = _run_once(tamper, timeout_s=2.0)
+    assert r.tampered, "no command swallowed"
+    role = f"agent:{dc}"
+    assert r.lockstep["dropped"] == [role], r.lockstep
+    want = "received 0 SwitchCommands of the 1 decisions sent"
+    assert r.lockstep["missing"] == {role: want}
+    assert any(f"{role}: {want}" in e and "no longer guaranteed deterministic" in e
+               for e in r.errors), r.errors
+    assert dc not in {d for _, d, _ in r.q_log}  # the run went on without that DC's command

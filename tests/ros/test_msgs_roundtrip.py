@@ -12,6 +12,8 @@ def _samples():
         CoordinationDecision,
         DcStatus,
         FaultEvent,
+        LockstepAck,
+        LockstepTick,
         PmuFrame,
         PmuSample,
         SwitchCommand,
@@ -29,14 +31,22 @@ def _samples():
                        repair_count=1, worst_latency_s=0.04), "frame")
     e = stamp(FaultEvent(event_id=2, kind=FaultEvent.KIND_CLEARED, bus=157, fault_time_s=2.0,
                          clear_time_s=2.05), "grid")
-    c = stamp(SwitchCommand(decision_id=9, dc_id="dc63", q=1.0), "coordinator")
+    c = stamp(SwitchCommand(decision_id=9, dc_id="dc63", q=1.0, key_id="0123456789abcdef",
+                            signature=bytes(range(64))), "coordinator")
     d = stamp(DcStatus(dc_id="dc63", applied_q=1.0, in_service=True, decision_id=9,
                        p_osc_pu=0.01, p_ref_pu=0.8, command_latency_s=0.149), "dc63")
     k = stamp(CoordinationDecision(decision_id=9, event_id=2, dc_ids=["dc63", "dc79"], q=[1.0, 0.0],
                                    ta_chosen=0.33, ta_all_off=1.24, ta_candidates=[1.24, 0.5, 0.33, 0.4],
                                    candidates=[0, 0, 1, 0, 0, 1, 1, 1], excluded_dc_ids=["dc140"],
-                                   inference_time_s=0.0004, model_id="wecc179-v1"), "coordinator")
-    return [s, f, e, c, d, k]
+                                   inference_time_s=0.0004, model_id="wecc179-v1",
+                                   key_id="0123456789abcdef", signature=bytes(range(64, 128))),
+              "coordinator")
+    lt = stamp(LockstepTick(run_id=2**63 + 5, seq=61, t_s=2.0333333333333337, samples_total=1234,
+                            events_total=2), "grid")
+    la = stamp(LockstepAck(role=LockstepAck.ROLE_AGENT, dc_id="dc63", run_id=2**63 + 5, tick_seq=61,
+                           t_s=2.0333333333333337, commands_received=1, applied_decision_id=1,
+                           next_due_s=float("inf")), "agent:dc63")
+    return [s, f, e, c, d, k, lt, la]
 
 
 def _fields(msg) -> dict:
@@ -48,8 +58,9 @@ def _fields(msg) -> dict:
     return out
 
 
-@pytest.mark.parametrize("index", range(6), ids=["PmuSample", "PmuFrame", "FaultEvent",
-                                                  "SwitchCommand", "DcStatus", "CoordinationDecision"])
+@pytest.mark.parametrize("index", range(8), ids=["PmuSample", "PmuFrame", "FaultEvent",
+                                                  "SwitchCommand", "DcStatus", "CoordinationDecision",
+                                                  "LockstepTick", "LockstepAck"])
 def test_round_trip(ros, index):
     msg = _samples()[index]
     node = ros.node("roundtrip")

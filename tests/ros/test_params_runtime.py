@@ -20,13 +20,15 @@ def _set(ros, probe, target, **values):
     return fut.result().results
 
 
-def test_read_only_refused_tunable_applied(ros):
+def test_read_only_refused_tunable_applied(ros, tac_keys):
     from tac_ibr_agents.ibr_agent_node import IbrAgentNode
     from tac_supervisor.supervisor_node import SupervisorNode
 
     sup = ros.add(SupervisorNode(context=ros.context))
     agent = ros.add(IbrAgentNode(context=ros.context,
-                                 parameter_overrides=[Parameter("dc_id", value="dc7")]))
+                                 parameter_overrides=[Parameter("dc_id", value="dc7"),
+                                                      Parameter("verify_key",
+                                                                value=str(tac_keys.public))]))
     probe = ros.node("param_probe")
     (r,) = _set(ros, probe, "/supervisor", repair_method="none")
     assert not r.successful and "read-only" in r.reason

@@ -1,5 +1,6 @@
 """The supervisor node behind the plant node (in-process, sim time): frames stay complete under
-20 % random drops plus bursts and latency; malformed samples are dropped with a diagnostic."""
+20 % random drops plus bursts and latency, measured in sim time (lockstep, so the machine's load
+cannot change what arrives when); malformed samples are dropped with a diagnostic."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ def _nodes(ros, repo):
     imp = str(repo / "config" / "pmu" / "impaired.yaml")
     sim = ros.add(GridSimNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
-        Parameter("real_time_factor", value=0.5), Parameter("horizon_s", value=4.0),
+        Parameter("real_time_factor", value=2.0), Parameter("horizon_s", value=4.0),
         Parameter("fault_bus", value=8)]))
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
@@ -25,23 +26,47 @@ def _nodes(ros, repo):
     return sim, sup
 
 
-def test_frames_complete_under_drops(ros, repo):
+def test_frames_complete_under_drops(tac_graph, repo):
+    """The whole graph in lockstep: every sample reaches the supervisor at the plant step its
+    arrival time falls in, so the bound is exact in sim time. Nothing the PMUs sent is lost or
+    late (latency <= 60 ms + one step < the 100 ms lag), every frame slot is published, and the
+    drop rate the supervisor measures is the PMU streams' own (20 % random + bursts)."""
     from tac_msgs.msg import PmuFrame
 
-    sim, sup = _nodes(ros, repo)
-    frames = []
-    ros.node("probe").create_subscription(PmuFrame, "/supervisor/frames", frames.append, 500)
-    assert ros.spin_until(lambda: sim.done, 120.0)
-    ros.spin_for(0.3)
+    horizon, imp, ls = 4.0, str(repo / "config" / "pmu" / "impaired.yaml"), {"lockstep": True}
+    g = tac_graph("kundur", extra={
+        "grid_sim": {**ls, "pmu_config": imp, "real_time_factor": 0.0, "horizon_s": horizon,
+                     "fault_bus": 8},
+        "supervisor": {**ls, "pmu_config": imp}, "coordinator": ls, "ibr_agent": ls})
+    sim, sup = g["grid_sim"], g["supervisor"]
+    frames, publish = [], sup.frame_pub.publish
+    sup.frame_pub.publish = lambda m: (frames.append(m), publish(m))[1]  # as sent, no transport
+    assert g.harness.spin_until(lambda: sim.done, 240.0), f"plant stuck at t={sim.plant.t:.3f}"
+    assert not sim.lockstep.dropped, sim.lockstep.summary()
+    assert g.harness.spin_until(lambda: sup.lockstep.counts["samples"] >= sim._n_samples, 5.0)
+    core = sup.sup
+    # every sample sent reached the supervisor and was taken into its frame (those of the last
+    # step are held: the plant sends no tick after its horizon)
+    assert sum(st.received for st in core.pmu_stats) + len(sup.lockstep.held["samples"]) == \
+        sim._n_samples
+    assert (core.late, core.future, core.unknown, core.malformed) == (0, 0, 0, 0)
+    # one frame per slot, none skipped, up to the last tick's time - lag
+    idx = [f.frame_index for f in frames]
+    assert idx == list(range(idx[0], idx[0] + len(idx)))
+    last = frames[-1].header.stamp.sec + frames[-1].header.stamp.nanosec * 1e-9
+    assert horizon - 0.1 - 2 * sim.step_s - 1e-6 <= last <= horizon - 0.1
     later = [f for f in frames if f.header.stamp.sec >= 1]  # history exists after the first second
-    assert len(later) > 100
+    assert len(later) > 150
     values = np.array([f.values for f in later])
     quality = np.array([f.quality for f in later])
     assert np.isfinite(values).all(), "a published frame has a missing value"
     assert (quality == PmuFrame.QUALITY_REPAIRED_MINIMAL_ERROR).mean() > 0.1  # drops were repaired
-    stats = sup.sup.diagnostics()
+    stats = core.diagnostics()
+    streams = getattr(sim.plant, "plant", sim.plant).fleet.streams  # the plant's PMUs
+    for pid, s in streams.items():  # the supervisor sees the streams' own losses, and no more
+        assert abs(stats[f"pmu.{pid}.drop_rate"] - s.stats.drop_rate) < 0.01, pid
     drop = np.mean([v for k, v in stats.items() if k.endswith(".drop_rate")])
-    assert 0.15 < drop < 0.45
+    assert 0.15 < drop < 0.30
 
 
 def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):

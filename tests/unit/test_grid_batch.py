@@ -112,3 +112,26 @@ def test_validation_against_andes_meets_the_targets(tmp_path):
         assert c.spearman >= TARGETS["spearman"], c
         assert c.speed_rmse_pu < 1e-3, c
     assert (tmp_path / "rep" / "README.md").exists() and (tmp_path / "rep" / "engines.png").exists()
+
+
+@pytest.mark.parametrize("case", ["kundur", "wecc179"])
+def test_traced_plant_engine_is_bit_identical_to_eager(case):
+    """The plant node's engine steps through TorchScript traces (fault off, on, first step);
+    the trajectory, bus voltages and switching must be exactly the eager integrator's."""
+    from tac.grid.case import load_case
+
+    c = load_case(case)
+    bus = c.fault_buses[0]
+    runs = []
+    for traced in (False, True):
+        eng = make_engine("batch", c, None, traced=traced)
+        eng.schedule_fault(Fault(bus, 0.1, 0.15))
+        eng.advance_to(0.2)
+        eng.set_q(c.dc_ids[0], 1.0)
+        eng.advance_to(0.4)
+        t, w = eng.speed_trace()
+        runs.append((t, w, eng.measure().bus_vm))
+    (t0, w0, v0), (t1, w1, v1) = runs
+    assert np.array_equal(t0, t1) and np.array_equal(w0, w1)
+    assert v0 == v1
+    assert not np.array_equal(w0[0], w0[-1])  # the fault moved the machines

@@ -77,3 +77,57 @@ def test_online_y0_matches_the_data_set_definition(kundur):
     n_tl = len(kundur.tie_lines)
     np.testing.assert_allclose(got.y0[:n_tl], ref.y01, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(got.y0[n_tl:], ref.y02, rtol=5e-3, atol=1e-6)  # restarts of the incremental TDS: ~0.1 %
+
+
+def _loop_run(case, ahead: bool, switch_before_take: int):
+    from tac.runtime.plant import PlantLoop
+
+    eng = make_engine("batch", case)
+    loop = PlantLoop(PlantRunner(case, eng, fleet_configs(case, {}), eng.dt), ahead=ahead)
+    loop.schedule_fault(Fault(8, 0.2, 0.25))
+    applied, samples = [], []
+    for k in range(1, 31):
+        if k == switch_before_take:
+            loop.set_q(case.dc_ids[0], 1.0, tag="d1")
+        out, done = loop.take(until=1.0)
+        applied += done
+        samples += [(s.pmu_id, s.stamp, s.frequency) for s in out.samples]
+        if out.t >= 1.0 - 1e-9:
+            break
+    res = loop.result()
+    loop.close()
+    return res, applied, samples, out.t
+
+
+@pytest.mark.parametrize("k", [10, 12])
+def test_plant_loop_ahead_is_causal_and_otherwise_the_plain_loop(kundur, k):
+    """Stepped ahead in a worker thread, the plant hands out the same states, samples and
+    q timeline as the plain loop; a q heard before the tick at t_k acts from t_k (the plain
+    loop, stepping at that tick, applies it one step earlier)."""
+    ahead = _loop_run(kundur, True, k)
+    plain = _loop_run(kundur, False, k + 1)
+    assert ahead[3] == plain[3] == pytest.approx(1.0)
+    assert ahead[1] == plain[1] and ahead[1][0][1:] == (kundur.dc_ids[0], 1.0, "d1")
+    assert ahead[1][0][0] == pytest.approx(k * make_engine("batch", kundur).dt)
+    assert ahead[2] == plain[2]
+    assert np.array_equal(ahead[0]["E"], plain[0]["E"]) and ahead[0]["S"] == plain[0]["S"]
+
+
+def test_plant_loop_failure_in_the_worker_is_raised_and_stays(kundur, monkeypatch):
+    from tac.errors import SimulationError
+    from tac.runtime.plant import PlantLoop
+
+    eng = make_engine("batch", kundur)
+    runner = PlantRunner(kundur, eng, [], eng.dt)
+    loop = PlantLoop(runner, ahead=True)
+    loop.take()
+
+    def boom():
+        raise SimulationError("diverged at t=0.1")
+    monkeypatch.setattr(runner, "step", boom)
+    loop.take()  # hands out the step computed before; the worker's next step fails
+    for _ in range(2):
+        with pytest.raises(SimulationError, match="diverged"):
+            loop.take()
+    with pytest.raises(SimulationError):
+        loop.next_start()

@@ -103,6 +103,12 @@ class Coordinator:
         self.decide(y0)
         return d.inference_ms if d is not None else 0.0
 
+    def keep_warm(self) -> float:
+        """One decision on the scaler's mean y0, between events: an idle process's caches go
+        cold (the plant and the DDS threads run meanwhile), and the first live decision then
+        took several times the bench's p99; the ms."""
+        return self.decide(self.model.scaler.mean).inference_ms
+
     # -- helpers ---------------------------------------------------------------------------
     def _state(self, y0) -> torch.Tensor:
         x = torch.as_tensor(np.asarray(y0, np.float32).reshape(1, -1), device=self._dev)

@@ -8,6 +8,7 @@ Only the supervisor's own work (push + poll, process CPU time) is counted as its
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,7 +31,7 @@ class BenchResult:
     sim_s: float
     samples: int  # samples pushed into the supervisor
     frames: int
-    cpu_s: float  # supervisor push + poll, process CPU seconds (all threads)
+    cpu_s: float  # supervisor push + poll, process CPU seconds
     complete_frac: float  # frames with no NaN
     repaired: int
     nrmse: float  # RMS error of repaired values / channel std over time (truth from the model)
@@ -52,20 +53,28 @@ def run_synthetic(
     fleet: PmuFleet,
     t_end: float,
     keep_frames: bool = True,
+    timing: dict | None = None,
 ) -> tuple[list[Frame], int]:
-    """Run the stream model into the supervisor up to ``t_end``; returns (frames, samples)."""
+    """Run the stream model into the supervisor up to ``t_end``; returns (frames, samples).
+    ``timing["cpu_s"]``: process CPU seconds spent in the supervisor's push + poll (read once
+    per frame: a clock read per sample would cost more than a push)."""
     fps = sup.cfg.fps
     frames: list[Frame] = []
-    n = 0
+    n, cpu = 0, 0.0
     for k in range(int(round(t_end * fps)) + 1):
         t = k / fps
         fleet.step(t, grid.truth_of)
-        for s in fleet.deliver(t):
+        arrived = fleet.deliver(t)
+        t0 = time.process_time()
+        for s in arrived:
             sup.push(s, now=s.arrival)
-            n += 1
         out = sup.poll(t)
+        cpu += time.process_time() - t0
+        n += len(arrived)
         if keep_frames:
             frames.extend(out)
+    if timing is not None:
+        timing["cpu_s"] = cpu
     return frames, n
 
 
@@ -106,7 +115,8 @@ def bench_supervisor(
     grid = SyntheticGrid(n_pmus, flows_per_pmu, seed=seed)
     cfgs = grid.pmu_configs(fps=fps, drop_prob=drop, latency=latency, seed=seed)
     sup = Supervisor(SupervisorConfig.for_pmus(cfgs, fps=fps, lag=lag, method=method))
-    frames, n = run_synthetic(grid, sup, PmuFleet(cfgs), seconds)
+    timing: dict = {}
+    frames, n = run_synthetic(grid, sup, PmuFleet(cfgs), seconds, timing=timing)
     flag = {
         "statistical": Quality.REPAIRED_STATISTICAL,
         "minimal-error": Quality.REPAIRED_MINIMAL_ERROR,
@@ -120,7 +130,7 @@ def bench_supervisor(
         sim_s=seconds,
         samples=n,
         frames=len(frames),
-        cpu_s=sup.cpu_s,
+        cpu_s=timing["cpu_s"],
         complete_frac=float(np.mean([f.complete for f in frames])) if frames else 0.0,
         repaired=sum(f.repair_count for f in frames),
         nrmse=errs.get(int(flag), math.nan) if flag is not None else math.nan,

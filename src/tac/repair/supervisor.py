@@ -13,7 +13,6 @@ Everything is in sim-time seconds; ``now`` is the receive (arrival) time.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -144,12 +143,12 @@ class Supervisor:
         self.unknown = 0
         self.malformed = 0
         self.future = 0
+        self.duplicate = 0  # a second sample of a PMU for one slot (dropped)
         self.late = 0
         self.late_used = 0
         self.missing_values = 0
         self.complete_frames = 0
         self.repairs = {"statistical": 0, "minimal-error": 0, "dnn": 0}
-        self.cpu_s = 0.0
         self.last_reject = ""
 
     # -- intake ----------------------------------------------------------------------------
@@ -184,11 +183,7 @@ class Supervisor:
         ``late_policy`` is ``history``), ``duplicate``, ``future``, ``unknown`` (PMU not in
         the config) or ``malformed`` (wrong lengths, non-finite stamp).
         """
-        t0 = time.process_time()
-        try:
-            return self._push(sample, now)
-        finally:
-            self.cpu_s += time.process_time() - t0
+        return self._push(sample, now)
 
     def _push(self, sample: PmuSample, now: float) -> str:
         i = self._index.get(sample.pmu_id)
@@ -213,6 +208,9 @@ class Supervisor:
             return FUTURE
         if outcome == DUPLICATE:
             st.duplicate += 1
+            self.duplicate += 1
+            self.last_reject = (f"PMU {sample.pmu_id}: a second sample for slot {slot} "
+                                f"(stamp {stamp:.3f})")
             return DUPLICATE
         seq = int(sample.seq)
         if st.first_seq < 0 or seq < st.first_seq:
@@ -254,11 +252,7 @@ class Supervisor:
     # -- output ----------------------------------------------------------------------------
     def poll(self, now: float) -> list[Frame]:
         """Publish every frame whose deadline ``T + lag`` has passed at ``now``."""
-        t0 = time.process_time()
-        try:
-            return [self._frame(slot, row) for slot, row in self.aligner.poll(now)]
-        finally:
-            self.cpu_s += time.process_time() - t0
+        return [self._frame(slot, row) for slot, row in self.aligner.poll(now)]
 
     def _frame(self, slot: int, row: dict) -> Frame:
         t = self.aligner.time_of(slot)
@@ -335,10 +329,10 @@ class Supervisor:
             "late": self.late,
             "late_used": self.late_used,
             "future": self.future,
+            "duplicate": self.duplicate,
             "unknown": self.unknown,
             "malformed": self.malformed,
             "missing_values": self.missing_values,
-            "cpu_s": round(self.cpu_s, 6),
         }
         if self.last_reject:
             d["last_reject"] = self.last_reject

@@ -1,5 +1,6 @@
 """The IBR agent's core: a switch command is applied after an injected latency (or lost); the
-agent out of service keeps q = 0 and ignores commands."""
+agent out of service keeps q = 0 and ignores commands. With a verifier (tac.runtime.auth) a
+command is queued only once :meth:`AgentCore.authenticate` has accepted it."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tac.latency import DelayQueue, Latency
+from tac.runtime.auth import CommandVerifier
 
 
 @dataclass
@@ -26,8 +28,10 @@ class Applied:
 
 
 class AgentCore:
-    def __init__(self, dc_id: str, latency: Latency, in_service: bool = True, seed: int = 0) -> None:
+    def __init__(self, dc_id: str, latency: Latency, in_service: bool = True, seed: int = 0,
+                 verifier: CommandVerifier | None = None) -> None:
         self.dc_id = dc_id
+        self.verifier = verifier  #: None: insecure, every command is taken unchecked
         self.latency = latency
         self.in_service = in_service
         self.rng = np.random.default_rng(seed)
@@ -36,6 +40,14 @@ class AgentCore:
         self.decision_id = 0
         self.last_latency = 0.0
         self.lost = 0
+
+    def authenticate(self, dc_id: str, decision_id: int, q: float, stamp_ns: int, key_id: str,
+                     signature: bytes, now_ns: int) -> str | None:
+        """Why a command must be refused (unsigned, forged, replayed, stale ...), or None: it
+        may be queued (always None when insecure). Call it before :meth:`command`."""
+        if self.verifier is None:
+            return None
+        return self.verifier.check(dc_id, decision_id, q, stamp_ns, key_id, signature, now_ns)
 
     def command(self, cmd: Command, now: float) -> bool:
         """Queue `cmd`; False if it was lost, ignored (out of service) or invalid."""

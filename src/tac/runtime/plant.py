@@ -11,7 +11,10 @@ streams with their impairments and transport delay, fault events, and the run's 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -160,6 +163,93 @@ class PlantRunner:
             "q_log": list(self.q_log),
             "events": [(e.event_id, e.kind, e.bus, e.t) for e in self.events],
         }
+
+
+class PlantLoop:
+    """How the plant node steps a :class:`PlantRunner`: every mutation goes through here, and
+    with ``ahead`` the next step is integrated in a worker thread while the node publishes.
+
+    ``take()`` at each pacing tick hands out the state at ``t_k`` (the step computed since the
+    previous tick), applies the q changes heard meanwhile and, ahead, starts ``t_k -> t_k+1``
+    in the worker: the engine's traced step releases the GIL, so publishing, DDS and callbacks
+    overlap the integration (real time on 2 cores). Causality stays exact: a q heard before the
+    tick at ``t_k`` acts from ``t_k`` on. Without ``ahead`` (lockstep) ``take()`` applies the
+    queued q and steps at once, as a plain loop. A fault is scheduled after the step in flight."""
+
+    def __init__(self, plant: PlantRunner, ahead: bool = True) -> None:
+        self.plant, self.ahead = plant, ahead
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="plant-step") if ahead else None
+        self._flight: Future | None = None
+        self._ready: StepOutput | None = None
+        self._q: dict[str, tuple[float, object]] = {}
+        self._failed: Exception | None = None
+        self.t = plant.t  #: sim time of the last step handed out (the worker may be further)
+
+    @property
+    def q_log(self) -> list[tuple[float, str, float]]:
+        """The q changes applied so far: (time they act from, dc, q)."""
+        return list(self.plant.q_log)
+
+    def set_q(self, dc_id: str, q: float, tag: object = None) -> None:
+        """Apply q to a DC from the next step started on (``tag`` comes back with it)."""
+        self._q[dc_id] = (q, tag)
+
+    def join(self) -> None:
+        """Wait for the step in flight (its output is handed out by the next :meth:`take`)."""
+        if self._failed is not None:
+            raise self._failed  # a failed step stays failed
+        if self._flight is not None:
+            fut, self._flight = self._flight, None
+            try:
+                self._ready = fut.result()
+            except Exception as exc:
+                self._failed = exc
+                raise
+
+    def next_start(self) -> float:
+        """The earliest time a fault can be scheduled at now (after the step in flight)."""
+        self.join()
+        return self.plant.t + self.plant.step_s
+
+    def schedule_fault(self, fault: Fault) -> int:
+        self.join()
+        return self.plant.schedule_fault(fault)
+
+    def _apply_q(self) -> list[tuple[float, str, float, object]]:
+        t = self.plant.t
+        done = [(t, dc, q, tag) for dc, (q, tag) in self._q.items() if self.plant.set_q(dc, q)]
+        self._q.clear()
+        return done
+
+    def take(self, until: float = math.inf) -> tuple[StepOutput, list[tuple[float, str, float, object]]]:
+        """The next step's output and the q changes applied (time they act from, dc, q, tag);
+        ahead, the following step starts in the worker unless ``until`` has been reached."""
+        self.join()
+        if self._ready is None:  # nothing computed ahead: step now
+            applied = self._apply_q()
+            out = self.plant.step()
+        else:
+            out, self._ready = self._ready, None
+            applied = self._apply_q()
+        if self.ahead and out.t < until - 1e-9:
+            self._flight = self._pool.submit(self.plant.step)
+        self.t = out.t
+        return out, applied
+
+    def _settle(self) -> None:
+        """Wait for the step in flight; a failed step was :meth:`take`'s to raise, and the run
+        up to it stands (its result is still written)."""
+        with contextlib.suppress(Exception):
+            self.join()
+
+    def result(self, t0: float | None = None) -> dict:
+        self._settle()
+        return self.plant.result(t0)
+
+    def close(self) -> None:
+        self._settle()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
 
 def simulate_scheme(case, engine, fault: Fault, q, t_switch: float, t_end: float) -> dict:

@@ -21,7 +21,8 @@ from tac.grid.fault import Fault
 
 
 class BatchEngine(Engine):
-    def __init__(self, case, oc, h: float = DEFAULT_H, device: str | None = "cpu", **_):
+    def __init__(self, case, oc, h: float = DEFAULT_H, device: str | None = "cpu",
+                 traced: bool = True, **_):
         self.plant = BatchPlant.build(case, oc, device=device, all_measurements=True)
         self.case, self.oc = self.plant.case, self.plant.oc
         self.m = self.plant.model
@@ -35,7 +36,9 @@ class BatchEngine(Engine):
         self._bf_of_bus = {}
         for k, uid in enumerate(bf_bus):
             self._bf_of_bus.setdefault(self.m.pd.bus_idx[uid], k)
+        self._traces = {} if traced else None  # see Stepper._traced_rk4
         self.reset()
+        self.st.warm_up()
 
     # -- Engine API ---------------------------------------------------------------------------------
     @property
@@ -47,7 +50,7 @@ class BatchEngine(Engine):
         return self._H.copy()
 
     def reset(self) -> None:
-        self.st = Stepper(self.m, 1, self.h)
+        self.st = Stepper(self.m, 1, self.h, traces=self._traces)
         self._events: list[tuple[float, str, Fault | None]] = []
         self._fault_bus: int | None = None
         self._trace_t = [0.0]

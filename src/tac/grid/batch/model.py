@@ -60,10 +60,19 @@ class Lag:
     def __init__(self, T, t):
         T = np.asarray(T, float)[:, None]
         self.pos = t((T > 0).astype(float))
+        self.neg = t((T <= 0).astype(float))
+        self.kind = "lag" if np.all(T > 0) else "static" if np.all(T <= 0) else "mixed"
         self.inv = t(np.where(T > 0, 1.0 / np.where(T > 0, T, 1.0), 0.0))
 
     def __call__(self, x, ku):
-        return self.pos * x + (1 - self.pos) * ku, (ku - x) * self.inv
+        # all-lag / all-static blocks skip the blend (same values, fewer tiny ops at B = 1)
+        if self.kind == "lag":
+            y = x
+        elif self.kind == "static":
+            y = ku
+        else:
+            y = self.pos * x + self.neg * ku
+        return y, (ku - x) * self.inv
 
 
 class LeadLag:
@@ -73,17 +82,26 @@ class LeadLag:
         Tn, Td = np.asarray(Tn, float)[:, None], np.asarray(Td, float)[:, None]
         pos = Td > 0
         self.pos = t(pos.astype(float))
+        self.neg = t((~pos).astype(float))
+        self.kind = "lag" if np.all(pos) else "static" if not np.any(pos) else "mixed"
         self.inv = t(np.where(pos, 1.0 / np.where(pos, Td, 1.0), 0.0))
         self.ratio = t(np.where(pos, Tn / np.where(pos, Td, 1.0), 0.0))
 
-    def __call__(self, x, u, K=1.0):
-        y = self.pos * (x + self.ratio * (u - x)) + (1 - self.pos) * u
-        return K * y, (u - x) * self.inv
+    def __call__(self, x, u, K=None):
+        d = u - x
+        if self.kind == "lag":
+            y = x + self.ratio * d
+        elif self.kind == "static":
+            y = u
+        else:
+            y = self.pos * (x + self.ratio * d) + self.neg * u
+        return (y if K is None else K * y), d * self.inv
 
 
 def _aw(dx, x, lo, hi):
     """Anti-windup: no derivative pushing a state past its limit."""
-    return torch.where(((x >= hi) & (dx > 0)) | ((x <= lo) & (dx < 0)), torch.zeros_like(dx), dx)
+    dx = torch.where(x >= hi, dx.clamp(max=0.0), dx)
+    return torch.where(x <= lo, dx.clamp(min=0.0), dx)
 
 
 class BatchModel:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,24 @@ def pick_device(device: str | None = None) -> str:
     return device
 
 
+_CACHE: dict | None = None  # see plant_cache
+
+
+@contextmanager
+def plant_cache():
+    """Within: :meth:`BatchPlant.build` hands out the plant it already built for the same case,
+    OC, device and measurements, instead of loading ANDES again (~7 s for WECC-179). For
+    campaigns that build many plant engines in one process, one after the other (the engines
+    share the model; a fault sets its impedance in the model when it starts)."""
+    global _CACHE
+    outer = _CACHE
+    _CACHE = {} if outer is None else outer
+    try:
+        yield
+    finally:
+        _CACHE = outer
+
+
 @dataclass
 class BatchPlant:
     """One (case, OC) ready for batched integration."""
@@ -59,6 +78,9 @@ class BatchPlant:
         if not isinstance(case, Case):
             case = load_case(case)
         oc = resolve_oc(case, oc)
+        key = (case.hash, repr(oc), str(device), all_measurements)
+        if _CACHE is not None and andes_engine is None and key in _CACHE:
+            return _CACHE[key]
         eng = andes_engine or AndesEngine(case, oc)
         eng.reset()
         y01 = pre_fault_features(case, eng)
@@ -66,7 +88,10 @@ class BatchPlant:
         if not all_measurements:
             pd = prune_bus_freq(pd, list(case.gen_buses) + [case.reference_bus])
         model = BatchModel(pd, device=pick_device(device))
-        return cls(case, oc, model, y01, eng, time.time() - t0)
+        plant = cls(case, oc, model, y01, eng, time.time() - t0)
+        if _CACHE is not None and andes_engine is None:
+            _CACHE[key] = plant
+        return plant
 
     def bf_index(self, bus: int) -> int:
         buses = self.model.pd.dev["BusFreq"].link["bus"]

@@ -1,0 +1,329 @@
+"""`tac experiment faults`: a fault campaign on the closed loop (issue 13).
+
+Every event (a fault bus at an operating condition) runs the whole graph in one process, in
+lockstep (so that a run is repeatable), once unimpaired and once per impairment scenario: PMU
+loss, loss bursts, clock skew, NaN storms, an agent killed before the fault, the supervisor
+restarted mid-run, the coordinator restarted before the fault. A killed node leaves the executor
+and falls silent (no callbacks, nothing published), as a dead process is to its peers; a
+restarted one is built anew from the same parameters, with none of its state (see
+:meth:`tac_ros.testing.RosHarness.kill`).
+
+Per scenario the report gives: the share of decisions equal to the unimpaired one, the Total
+Action against the unimpaired closed loop and against no DC (never worse than no DC is the bar),
+the time to exclude a lost agent and the messages lost between the plant and the supervisor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from tac.config import parse_config
+from tac_ros.workspace import repo_root
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    what: str
+    pmus: str = ""  # "loss" | "bursts" | "skew" | "nan" (PMU impairments of the plant)
+    node: str = ""  # "agent" | "supervisor" | "coordinator" (a node killed / restarted)
+    t_kill: float = 0.0  # sim s
+    restart_after: float | None = None  # sim s after the kill; None: stays dead
+
+
+SCENARIOS = {s.name: s for s in (
+    Scenario("unimpaired", "the reference run of each event"),
+    Scenario("pmu_loss_20", "20 % random loss on every PMU", pmus="loss"),
+    Scenario("bursts_third", "10-frame loss bursts (Gilbert-Elliott, mean 10 samples) on a "
+             "third of the PMUs", pmus="bursts"),
+    Scenario("skew_50ms", "+-50 ms clock skew (random sign) on every PMU", pmus="skew"),
+    Scenario("nan_storm_10", "NaN on 10 % of the values of every PMU", pmus="nan"),
+    Scenario("agent_killed", "one agent killed before the fault (the DC the unimpaired run "
+             "switched on first; stays dead)", node="agent", t_kill=1.0),
+    Scenario("supervisor_restart", "the supervisor killed mid-run (0.2 s after clearing) and "
+             "restarted 0.1 s later", node="supervisor", t_kill=2.25, restart_after=0.1),
+    Scenario("coordinator_restart", "the coordinator killed before the fault and restarted "
+             "0.1 s later", node="coordinator", t_kill=0.6, restart_after=0.1),
+)}
+
+
+class FaultCampaign(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    case: str = "wecc179"
+    graph: str = "config/graph/wecc179.yaml"
+    ocs: list[str] = Field(default_factory=lambda: ["OC2"], min_length=1)
+    faults: list[int] = Field(default_factory=list, description="fault buses (default: the "
+                              "case's)")
+    horizon_s: float = Field(8.0, gt=2.5)
+    scenarios: list[str] = Field(default_factory=lambda: list(SCENARIOS))
+    seed: int = 0
+    lockstep_timeout_s: float = Field(3.0, gt=0, description="wall s before the plant drops "
+                                      "a silent peer from the lockstep barrier")
+    timeout_s: float = Field(600.0, gt=0, description="wall s per run")
+
+    @field_validator("scenarios")
+    @classmethod
+    def _known(cls, v: list[str]) -> list[str]:
+        bad = [s for s in v if s not in SCENARIOS]
+        if bad:
+            raise ValueError(f"unknown scenarios {bad}; known: {list(SCENARIOS)}")
+        if "unimpaired" not in v:
+            v = ["unimpaired", *v]
+        return v
+
+
+def pmu_impairments(kind: str, pmu_ids: list[str], seed: int) -> dict:
+    """The plant's PMU impairment config (tac.runtime.plant.fleet_configs) of a scenario."""
+    rng = np.random.default_rng(seed)
+    if kind == "loss":
+        return {"seed": seed, "defaults": {"drop_prob": 0.2}}
+    if kind == "nan":
+        return {"seed": seed, "defaults": {"nan_prob": 0.1}}
+    if kind == "skew":
+        return {"seed": seed, "pmus": [{"pmu_id": p, "skew": float(rng.choice([-0.05, 0.05]))}
+                                       for p in pmu_ids]}
+    if kind == "bursts":
+        hit = sorted(str(p) for p in rng.choice(pmu_ids, size=max(1, len(pmu_ids) // 3),
+                                                replace=False))
+        return {"seed": seed, "pmus": [{"pmu_id": p, "burst": {
+            "p_enter": 0.02, "p_exit": 0.1, "loss_bad": 1.0}} for p in hit]}
+    raise ValueError(f"unknown PMU impairment {kind!r}")
+
+
+def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon: float, seed: int,
+              lockstep_timeout: float, timeout: float, victim: str = "") -> dict:
+    """One closed-loop run in one process, lockstep; what the campaign tabulates."""
+    from tac_ros.testing import RosHarness, build_graph, rebuild_node
+
+    tmp = Path(tempfile.mkdtemp(prefix="tac-faults-"))
+    pmu_cfg = ""
+    if sc.pmus:
+        pmu_cfg = str(tmp / "pmus.yaml")
+        Path(pmu_cfg).write_text(yaml.safe_dump(
+            pmu_impairments(sc.pmus, [p.id for p in case.pmus], seed)))
+    extra = {
+        "grid_sim": {"fault_bus": bus, "horizon_s": horizon, "operating_condition": oc,
+                     "pmu_config": pmu_cfg, "lockstep": True, "real_time_factor": 0.0,
+                     "lockstep_timeout_s": lockstep_timeout, "wait_for_graph_s": 60.0},
+        "supervisor": {"lockstep": True, "pmu_config": pmu_cfg},
+        "coordinator": {"lockstep": True},
+        "ibr_agent": {"lockstep": True},
+    }
+    wall0 = time.monotonic()
+    out = {"oc": oc, "bus": bus, "scenario": sc.name, "victim": victim}
+    with RosHarness(events=True) as h:
+        nodes = build_graph(h, graph, extra=extra)
+        plant = nodes["/grid_sim"]
+        role = {"supervisor": "/supervisor", "coordinator": "/coordinator"}.get(
+            sc.node, f"/ibr/{victim}/ibr_agent")
+        killed_at = back_at = None
+        got_before = 0  # PMU samples a killed supervisor had received
+        t_excluded = None
+        end = time.monotonic() + timeout
+        while not plant.done and time.monotonic() < end:
+            h.executor.spin_once(timeout_sec=0.01)
+            t = plant.plant.t
+            if sc.node and killed_at is None and t >= sc.t_kill - 1e-9:
+                dead = nodes.pop(role)
+                h.kill(dead)
+                got_before = getattr(dead, "samples_in", 0) if sc.node == "supervisor" else 0
+                killed_at = t
+            if (sc.restart_after is not None and killed_at is not None and back_at is None
+                    and t >= killed_at + sc.restart_after - 1e-9):
+                nodes[role] = rebuild_node(h, graph, dead, extra)
+                back_at = t
+            if sc.node == "agent" and killed_at is not None and t_excluded is None:
+                coord = nodes["/coordinator"]
+                if victim in coord.roster.excluded(coord.get_clock().now().nanoseconds * 1e-9):
+                    t_excluded = t
+        h.spin_for(0.3)  # the last step's samples and statuses, still in flight
+        if not plant.done:
+            raise TimeoutError(f"{sc.name} at bus {bus}, {oc}: the plant did not reach the "
+                               f"horizon in {timeout:.0f} s wall (t={plant.plant.t:.3f})")
+        res = plant.plant.result()
+        coord = nodes["/coordinator"]
+        sup = nodes["/supervisor"]
+        d = coord.last_decision
+        received = got_before + sup.samples_in
+        dropped = list(plant.lockstep.barrier.dropped) if getattr(plant, "lockstep", None) else []
+        out.update({
+            "S": float(res["S"]), "q": [int(v) for v in d.q] if d is not None else None,
+            "excluded": list(d.excluded_dc_ids) if d is not None else [],
+            "q_log": res["q_log"], "samples_sent": int(plant._n_samples),
+            "samples_received": int(received), "killed_at": killed_at, "back_at": back_at,
+            "t_excluded": t_excluded, "lockstep_dropped": sorted(dropped),
+            "wall_s": time.monotonic() - wall0})
+    return out
+
+
+def no_dc(case, oc: str, bus: int, horizon: float, engine: str) -> float:
+    """S with every DC off, on the plant's engine and stepping path."""
+    from tac.grid import Fault, make_engine
+    from tac.runtime.plant import simulate_scheme
+
+    eng = make_engine(engine, case, oc)
+    f = Fault(bus, case.spec.t_fault, case.spec.t_clear)
+    return float(simulate_scheme(case, eng, f, np.zeros(len(case.dc_ids)), case.spec.t_clear,
+                                 horizon)["S"])
+
+
+def summarise(rows: list[dict], ref: dict, nodc: dict) -> list[dict]:
+    """Per scenario: same-decision share, TA vs unimpaired / no DC, exclusion time, losses."""
+    out = []
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        rs = [r for r in rows if r["scenario"] == name]
+        key = [(r["oc"], r["bus"]) for r in rs]
+        same = [r["q"] == ref[k]["q"] for r, k in zip(rs, key, strict=True)]
+        vs_ref = [r["S"] / ref[k]["S"] for r, k in zip(rs, key, strict=True)]
+        vs_nodc = [r["S"] / nodc[k] for r, k in zip(rs, key, strict=True)]
+        excl = [r["t_excluded"] - r["killed_at"] for r in rs if r["t_excluded"] is not None]
+        out.append({
+            "scenario": name, "events": len(rs), "same_decision": float(np.mean(same)),
+            "no_decision": sum(r["q"] is None for r in rs),
+            "ta_vs_unimpaired_mean": float(np.mean(vs_ref)),
+            "ta_vs_unimpaired_max": float(np.max(vs_ref)),
+            "reduction_vs_nodc_mean": float(100 * (1 - np.mean(vs_nodc))),
+            "worse_than_nodc": int(sum(v > 1 + 1e-9 for v in vs_nodc)),
+            "exclude_s_max": float(max(excl)) if excl else None,
+            "exclude_s_mean": float(np.mean(excl)) if excl else None,
+            "messages_lost": int(sum(r["samples_sent"] - r["samples_received"] for r in rs)),
+            "lockstep_dropped_runs": sum(bool(r["lockstep_dropped"]) for r in rs),
+            "wall_s": float(sum(r["wall_s"] for r in rs))})
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from tac.grid import load_case
+    from tac.grid.batch.run import plant_cache
+    from tac_ros.graph import load_graph
+
+    root = repo_root()
+    cfg_path = Path(args.config)
+    cfg = parse_config(FaultCampaign, yaml.safe_load(cfg_path.read_text()), str(cfg_path))
+    case = load_case(cfg.case)
+    spec = load_graph(root / cfg.graph)
+    faults = cfg.faults or list(case.fault_buses)
+    events = [(oc, b) for oc in cfg.ocs for b in faults][: args.events or None]
+    scenarios = [SCENARIOS[s] for s in cfg.scenarios]
+    out = Path(args.out or root / "reports" / "faults" / case.case_id)
+    out.mkdir(parents=True, exist_ok=True)
+    n_runs = len(events) * len(scenarios)
+    print(f"fault campaign: {case.case_id}, {len(events)} events x {len(scenarios)} scenarios "
+          f"= {n_runs} closed-loop runs (lockstep, horizon {cfg.horizon_s} s)", flush=True)
+    wall0 = time.monotonic()
+    with plant_cache():  # one ANDES load per OC, not one per run
+        rows, ref, nodc = _runs(root / cfg.graph, spec, case, cfg, events, scenarios)
+    table = summarise(rows, ref, nodc)
+    (out / "runs.json").write_text(json.dumps({"config": cfg.model_dump(), "rows": rows,
+                                               "no_dc": {f"{o}:{b}": v for (o, b), v in
+                                                         nodc.items()}}, indent=1))
+    _plot(out / "faults_ta.png", table, case.case_id)
+    _write(out / "README.md", cfg, cfg_path, case, events, table, time.monotonic() - wall0,
+           args)
+    worst = max(t["ta_vs_unimpaired_max"] for t in table)
+    worse = sum(t["worse_than_nodc"] for t in table)
+    same = min(t["same_decision"] for t in table)
+    print(f"wrote {out / 'README.md'}")
+    print(f"faults runs={len(rows)} events={len(events)} min_same_decision={same:.3f} "
+          f"worst_ta_vs_unimpaired={worst:.4f} worse_than_nodc={worse}")
+    return 0
+
+
+def _runs(graph: Path, spec, case, cfg: FaultCampaign, events, scenarios):
+    from tac_ros.demo import plant_engine
+
+    rows: list[dict] = []
+    ref: dict = {}
+    nodc: dict = {}
+    n_runs, wall0 = len(events) * len(scenarios), time.monotonic()
+    k = 0
+    for oc, bus in events:
+        nodc[(oc, bus)] = no_dc(case, oc, bus, cfg.horizon_s, plant_engine(spec))
+        for sc in scenarios:
+            k += 1
+            victim = ""
+            if sc.node == "agent":  # the DC the unimpaired run switched on first
+                on = [dc for _, dc, q in ref[(oc, bus)]["q_log"] if q == 1.0]
+                victim = on[0] if on else case.dc_ids[0]
+            r = run_event(graph, spec, case, oc, bus, sc, cfg.horizon_s, cfg.seed + bus,
+                          cfg.lockstep_timeout_s, cfg.timeout_s, victim)
+            if sc.name == "unimpaired":
+                ref[(oc, bus)] = r
+            rows.append(r)
+            el = time.monotonic() - wall0
+            print(f"[{k}/{n_runs} {el:.0f}s, ~{el / k * (n_runs - k):.0f}s left] {oc} bus {bus} "
+                  f"{sc.name}: S={r['S']:.5g} (no DC {nodc[(oc, bus)]:.5g}) q={r['q']} "
+                  f"excluded={r['excluded']} lost={r['samples_sent'] - r['samples_received']}"
+                  f" {r['wall_s']:.1f}s", flush=True)
+    return rows, ref, nodc
+
+
+def _plot(path: Path, table: list[dict], case_id: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [t["scenario"] for t in table]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    a1.bar(names, [t["reduction_vs_nodc_mean"] for t in table], color="tab:green")
+    a1.set_ylabel("mean TA reduction vs no DC (%)")
+    a1.set_title(f"{case_id}: closed loop under impairments")
+    a2.bar(names, [100 * t["same_decision"] for t in table], color="tab:blue")
+    a2.set_ylabel("decisions equal to the unimpaired one (%)")
+    a2.set_ylim(0, 105)
+    for a in (a1, a2):
+        a.tick_params(axis="x", rotation=35, labelsize=8)
+        a.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _write(path: Path, cfg, cfg_path: Path, case, events, table, wall: float, args) -> None:
+    cmd = f"tac experiment faults --config {cfg_path}" + (
+        f" --events {args.events}" if args.events else "")
+    lines = [f"# Fault campaign — {case.case_id}", "",
+             f"Command: `{cmd}` ({len(events)} events: fault buses "
+             f"{sorted({b for _, b in events})} at {', '.join(cfg.ocs)}; horizon "
+             f"{cfg.horizon_s} s; {wall / 60:.0f} min wall on this machine). Each run is the "
+             "whole graph in one process, in lockstep (`tac.runtime.lockstep`); a killed node "
+             "is destroyed, a restarted one rebuilt from its parameters with no state. TA "
+             "ratios are per event, then averaged.", "",
+             "| scenario | events | same decision | no decision | TA / unimpaired (mean, max) |"
+             " TA reduction vs no DC (mean) | worse than no DC | time to exclude (s, max) |"
+             " samples lost | lockstep dropped a peer |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for t in table:
+        ex = f"{t['exclude_s_max']:.3f}" if t["exclude_s_max"] is not None else "-"
+        lines.append(
+            f"| {t['scenario']} | {t['events']} | {100 * t['same_decision']:.0f} % | "
+            f"{t['no_decision']} | {t['ta_vs_unimpaired_mean']:.4f}, "
+            f"{t['ta_vs_unimpaired_max']:.4f} | {t['reduction_vs_nodc_mean']:.1f} % | "
+            f"{t['worse_than_nodc']} | {ex} | {t['messages_lost']} | "
+            f"{t['lockstep_dropped_runs']} |")
+    lines += ["", "Scenarios:", ""]
+    lines += [f"- `{s}`: {SCENARIOS[s].what}" for s in cfg.scenarios]
+    lines += ["", "Samples lost: PMU samples the plant published that the supervisor did not "
+              "receive (transport; the impairments' own losses happen before publishing). "
+              "Time to exclude: sim time from the kill to the coordinator leaving the DC out "
+              "of its search.", "", "![per scenario](faults_ta.png)", "",
+              "Every run: `runs.json` (S, q, q timeline, counts per run).", ""]
+    path.write_text("\n".join(lines))
+
+
+def register(cli) -> None:
+    p = cli.command("experiment", "faults", help="Fault campaign on the closed loop "
+                    "(impairments, killed and restarted nodes).", func=run)
+    p.add_argument("--config", default="config/experiments/faults_wecc179.yaml")
+    p.add_argument("--events", type=int, default=0, help="only the first N events (0: all)")
+    p.add_argument("--out", help="report folder (default reports/faults/<case>)")
