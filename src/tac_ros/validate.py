@@ -23,9 +23,11 @@ NS = 1_000_000_000
 MAX_ABS = 1.0e6
 #: an id at or above this cannot have been counted up to (and its successor must fit a uint64)
 MAX_ID = 2**63 - 1
-#: a stamp or time this far (s) ahead of the receiver's clock is from the future (nodes read
-#: the same /clock a step or two apart: far less)
-AHEAD_S = 1.0
+#: a stamp or time this far (s) ahead of the receiver's clock is from the future: generous,
+#: since a busy node handles a message before the /clock update that preceded it (a replayed
+#: bag into a lone node lags more than 1 s), yet a minute is no lag of a graph stepping in
+#: 1/30 s steps
+AHEAD_S = 60.0
 #: PmuFrame.QUALITY_* codes (tac.repair.quality.Quality)
 QUALITY_CODES = frozenset({0, 1, 2, 3, 4, 255})
 QUALITY_MISSING = 255
@@ -201,7 +203,9 @@ def dc_status(msg, dc_id: str, known: Collection[str], now: float | None) -> str
 @dataclass
 class InOrder:
     """Per sender, stamps that never go back: a message stamped before the last one taken from
-    the same sender is out of order (a zero stamp, sent before sim time started, is exempt)."""
+    the same sender is out of order (a zero stamp, sent before sim time started, is exempt).
+    The mark never passes the receiver's clock: a stamp ahead of it (a lagging receiver, or a
+    forged stamp within :data:`AHEAD_S`) cannot make the sender's next messages look old."""
 
     last: dict[str, float] = field(default_factory=dict)
 
@@ -211,9 +215,9 @@ class InOrder:
             return f"stamp t={t:.6f}s is before the last one taken (t={held:.6f}s): out of order"
         return None
 
-    def take(self, key: str, t: float) -> None:
+    def take(self, key: str, t: float, now: float) -> None:
         if t > 0:
-            self.last[key] = t
+            self.last[key] = max(self.last.get(key, 0.0), min(t, now))
 
 
 def fault_request(req, buses: Collection[int], horizon_s: float) -> str | None:

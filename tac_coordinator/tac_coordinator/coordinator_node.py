@@ -110,8 +110,13 @@ class CoordinatorNode(Node):
             sts.append(self.diag.status(h.level, h.message, part=h.dc_id))
             before = self._dc_levels.get(h.dc_id)
             if before is not None and before != h.level:
-                log = self.get_logger().info if h.level == OK else self.get_logger().warning
-                log(f"t={now:.3f}s {h.dc_id}: {h.message}")
+                # one call site per severity: rclpy refuses another severity from a call site
+                # it has logged from ("Logger severity cannot be changed between calls")
+                text = f"t={now:.3f}s {h.dc_id}: {h.message}"
+                if h.level == OK:
+                    self.get_logger().info(text)
+                else:
+                    self.get_logger().warning(text)
             self._dc_levels[h.dc_id] = h.level
         self.diag.publish_all(sts)
 
@@ -157,7 +162,7 @@ class CoordinatorNode(Node):
             return self.diag.dropped_message(topic, why)
         if not self.diag.stamp_ok(topic, sent, now):
             return None
-        self._status_order.take(dc, sent)
+        self._status_order.take(dc, sent, now)
         # heard when it was sent (its stamp), not when this node got to it: a backlog of a dead
         # agent's statuses must not look fresh
         heard_at = sent if 0 < sent <= now + 1e-6 else now
@@ -176,8 +181,7 @@ class CoordinatorNode(Node):
                or self._events.check(msg.kind, msg.event_id))
         if why is not None:
             return self.diag.dropped_message(topics.EVENTS, why)
-        if self.lockstep is None and not self.diag.stamp_ok(topics.EVENTS,
-                                                        to_seconds(msg.header.stamp), self.now()):
+        if not self.diag.stamp_ok(topics.EVENTS, to_seconds(msg.header.stamp), self.now()):
             return None
         if msg.kind == FaultEvent.KIND_CLEARED and self.capture.t_fault is None:
             # joined mid-event: no pre-fault window
@@ -199,9 +203,8 @@ class CoordinatorNode(Node):
         if why is not None:
             return self.diag.dropped_message(topics.FRAMES, why)
         self._check_channels(list(msg.channel_names))
-        if self.lockstep is None and not self.diag.stamp_ok(topics.FRAMES,
-                                                        to_seconds(msg.header.stamp), self.now()):
-            return None
+        if not self.diag.stamp_ok(topics.FRAMES, to_seconds(msg.header.stamp), self.now()):
+            return None  # (under lockstep too: now is then the tick's time)
         got = self.capture.add_frame(to_seconds(msg.header.stamp),
                                      dict(zip(msg.channel_names, msg.values, strict=True)))
         if got is not None:

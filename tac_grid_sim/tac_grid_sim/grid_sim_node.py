@@ -109,7 +109,7 @@ class GridSimNode(Node):
             return self.diag.dropped_message(topic, why)
         if not self.diag.stamp_ok(topic, sent, self.plant.t):
             return None  # an agent on wall time: its latencies would be meaningless
-        self._status_order.take(dc, sent)
+        self._status_order.take(dc, sent, self.plant.t)
         self._heard.add(dc)
         self.plant.set_q(dc, msg.applied_q if msg.in_service else 0.0, msg.decision_id)
         if self.lockstep is not None:

@@ -67,9 +67,12 @@ def test_wecc_batch_graph_injected_fault_and_a_lost_agent(ros, repo):
 
 def test_two_namespaced_graphs_share_a_domain_without_cross_talk(ros, repo):
     graph = repo / "config" / "graph" / "kundur.yaml"
-    common = {"real_time_factor": 1.0, "horizon_s": 5.0, "wait_for_graph_s": 30.0}  # paced:
+    common = {"real_time_factor": 1.0, "horizon_s": 6.0, "wait_for_graph_s": 30.0}  # paced:
     # as fast as possible, a plant can outrun its decision (nothing waits for it)
-    a = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 8}}, "/area_a")
+    # the fault at 3 s: two graphs share this test's one executor, and a loaded machine must not
+    # leave A's coordinator without its steady-state window of frames
+    a = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 8, "fault_time_s": 3.0}},
+               "/area_a")
     b = _build(ros, graph, {"grid_sim": {**common, "fault_bus": 0}}, "/area_b")
     assert "/area_a/ibr/dc6/ibr_agent" in a and "/area_b/grid_sim" in b
     sa, sb = a["/area_a/grid_sim"], b["/area_b/grid_sim"]
@@ -136,7 +139,7 @@ def test_a_restarted_coordinator_resumes_decision_ids_and_its_commands_are_accep
     from tac_ros.testing import rebuild_node
 
     graph = repo / "config" / "graph" / "kundur.yaml"
-    extra = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": 6.5, "fault_bus": 8}}
+    extra = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": 12.0, "fault_bus": 8}}
     nodes = _build(ros, graph, extra)
     old = nodes["/coordinator"]
     assert ros.spin_until(lambda: old.last_decision is not None, 120.0)
@@ -146,7 +149,7 @@ def test_a_restarted_coordinator_resumes_decision_ids_and_its_commands_are_accep
     sim = nodes["/grid_sim"]
     assert ros.spin_until(lambda: new.decision_id >= first, 10.0)  # heard from the DCs
     probe = ros.node("restart_probe")
-    start = max(sim.plant.t + 1.2, 4.0)  # after a steady-state window of the new coordinator
+    start = sim.plant.t + 1.5  # after a steady-state window of the new coordinator
     assert _inject(ros, probe, 8, at=start).accepted
     assert ros.spin_until(lambda: new.last_decision is not None, 60.0)
     second = new.last_decision.decision_id
