@@ -220,12 +220,20 @@ def run(args: argparse.Namespace) -> int:
     print(f"fault campaign: {case.case_id}, {len(events)} events x {len(scenarios)} scenarios "
           f"= {n_runs} closed-loop runs (lockstep, horizon {cfg.horizon_s} s)", flush=True)
     wall0 = time.monotonic()
-    with plant_cache():  # one ANDES load per OC, not one per run
-        rows, ref, nodc = _runs(root / cfg.graph, spec, case, cfg, events, scenarios)
+    if args.report_only:  # the report again from the runs of an earlier campaign
+        saved = json.loads((out / "runs.json").read_text())
+        rows = saved["rows"]
+        nodc = {tuple(k.split(":")[:1]) + (int(k.split(":")[1]),): v
+                for k, v in saved["no_dc"].items()}
+        ref = {(r["oc"], r["bus"]): r for r in rows if r["scenario"] == "unimpaired"}
+        wall0 -= saved.get("wall_s", 0.0)
+    else:
+        with plant_cache():  # one ANDES load per OC, not one per run
+            rows, ref, nodc = _runs(root / cfg.graph, spec, case, cfg, events, scenarios)
     table = summarise(rows, ref, nodc)
-    (out / "runs.json").write_text(json.dumps({"config": cfg.model_dump(), "rows": rows,
-                                               "no_dc": {f"{o}:{b}": v for (o, b), v in
-                                                         nodc.items()}}, indent=1))
+    (out / "runs.json").write_text(json.dumps({
+        "config": cfg.model_dump(), "rows": rows, "wall_s": time.monotonic() - wall0,
+        "no_dc": {f"{o}:{b}": v for (o, b), v in nodc.items()}}, indent=1))
     _plot(out / "faults_ta.png", table, case.case_id)
     _write(out / "README.md", cfg, cfg_path, case, events, table, time.monotonic() - wall0,
            args)
@@ -297,8 +305,9 @@ def _write(path: Path, cfg, cfg_path: Path, case, events, table, wall: float, ar
              f"{sorted({b for _, b in events})} at {', '.join(cfg.ocs)}; horizon "
              f"{cfg.horizon_s} s; {wall / 60:.0f} min wall on this machine). Each run is the "
              "whole graph in one process, in lockstep (`tac.runtime.lockstep`); a killed node "
-             "is destroyed, a restarted one rebuilt from its parameters with no state. TA "
-             "ratios are per event, then averaged.", "",
+             "leaves the executor and falls silent, a restarted one is rebuilt from its "
+             "parameters with no state. TA ratios are per event, then averaged. With an agent "
+             "killed the decision differs by construction (its DC is forced off).", "",
              "| scenario | events | same decision | no decision | TA / unimpaired (mean, max) |"
              " TA reduction vs no DC (mean) | worse than no DC | time to exclude (s, max) |"
              " samples lost | lockstep dropped a peer |",
@@ -314,7 +323,8 @@ def _write(path: Path, cfg, cfg_path: Path, case, events, table, wall: float, ar
     lines += ["", "Scenarios:", ""]
     lines += [f"- `{s}`: {SCENARIOS[s].what}" for s in cfg.scenarios]
     lines += ["", "Samples lost: PMU samples the plant published that the supervisor did not "
-              "receive (transport; the impairments' own losses happen before publishing). "
+              "receive (the impairments' own losses happen before publishing; with the "
+              "supervisor restarted, the samples sent while it was down). "
               "Time to exclude: sim time from the kill to the coordinator leaving the DC out "
               "of its search.", "", "![per scenario](faults_ta.png)", "",
               "Every run: `runs.json` (S, q, q timeline, counts per run).", ""]
@@ -327,3 +337,5 @@ def register(cli) -> None:
     p.add_argument("--config", default="config/experiments/faults_wecc179.yaml")
     p.add_argument("--events", type=int, default=0, help="only the first N events (0: all)")
     p.add_argument("--out", help="report folder (default reports/faults/<case>)")
+    p.add_argument("--report-only", action="store_true", help="rewrite the report and plot "
+                   "from the folder's runs.json (no runs)")

@@ -19,7 +19,8 @@ def test_short_fault_campaign_on_kundur(tmp_path, capsys, monkeypatch):
     cfg.write_text("case: kundur\ngraph: config/graph/kundur.yaml\nocs: [OC2]\nfaults: [8]\n"
                    "horizon_s: 3.5\nscenarios: [unimpaired, nan_storm_10, agent_killed]\n")
     out = tmp_path / "report"
-    assert run(argparse.Namespace(config=str(cfg), events=0, out=str(out))) == 0
+    args = argparse.Namespace(config=str(cfg), events=0, out=str(out), report_only=False)
+    assert run(args) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.fullmatch(r"faults runs=3 events=1 min_same_decision=[0-9.]+ "
                         r"worst_ta_vs_unimpaired=[0-9.]+ worse_than_nodc=\d+", last), last
@@ -32,3 +33,6 @@ def test_short_fault_campaign_on_kundur(tmp_path, capsys, monkeypatch):
     text = (out / "README.md").read_text()
     assert "| agent_killed | 1 |" in text and (out / "faults_ta.png").stat().st_size > 0
     assert str(tmp_path) not in text.replace(str(cfg), "")
+    (out / "README.md").unlink()  # the report again from runs.json, no runs
+    assert run(argparse.Namespace(**{**vars(args), "report_only": True})) == 0
+    assert (out / "README.md").read_text().split("| scenario |")[1] == text.split("| scenario |")[1]
