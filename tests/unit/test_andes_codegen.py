@@ -16,7 +16,7 @@ BUILD = textwrap.dedent(
     import logging, sys
     logging.basicConfig(level=logging.INFO, stream=sys.stderr)
     from tac.grid.case import load_case
-    from tac.grid.engine import make_engine
+    from tac.grid.factory import make_engine
     e = make_engine("andes", load_case("kundur"))
     e.advance_to(0.1)
     print("built", e.t)

@@ -8,9 +8,11 @@ import torch
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
+from tac.grid.algorithm1 import total_action_batch
 from tac.grid.batch import BatchPlant, plantdata, run_events
+from tac.grid.batch.blocks import Cx
 from tac.grid.batch.integrate import Stepper
-from tac.grid.engine import make_engine, total_action_batch
+from tac.grid.factory import make_engine
 from tac.grid.fault import Fault
 
 
@@ -22,7 +24,7 @@ def plant():
 def test_initial_state_is_an_equilibrium(plant):
     m = plant.model
     st = Stepper(m, 1, 1 / 60)
-    ref = torch.polar(torch.ones_like(st.a_ref), -st.a_ref)
+    ref = Cx(torch.cos(st.a_ref), -torch.sin(st.a_ref))
     dx, V = m.rhs(st.x, st.q, None, st.a_ref, ref)
     worst = max(float(d.abs().max()) for d in dx)
     assert worst < 1e-4, f"max |dx/dt| at t=0: {worst}"
@@ -123,8 +125,8 @@ def test_traced_plant_engine_is_bit_identical_to_eager(case):
     c = load_case(case)
     bus = c.fault_buses[0]
     runs = []
-    for traced in (False, True):
-        eng = make_engine("batch", c, None, traced=traced)
+    for jit in ("eager", "trace"):
+        eng = make_engine("batch", c, None, jit=jit)
         eng.schedule_fault(Fault(bus, 0.1, 0.15))
         eng.advance_to(0.2)
         eng.set_q(c.dc_ids[0], 1.0)
@@ -135,3 +137,46 @@ def test_traced_plant_engine_is_bit_identical_to_eager(case):
     assert np.array_equal(t0, t1) and np.array_equal(w0, w1)
     assert v0 == v1
     assert not np.array_equal(w0[0], w0[-1])  # the fault moved the machines
+
+
+def test_compiled_step_matches_eager(plant, monkeypatch):
+    """The default for large batches (torch.compile of the RK4 step, the model an argument):
+    the same Total Action as eager, and a second OC of the case reuses the compilation."""
+    from tac.grid.batch import integrate
+
+    monkeypatch.setenv("TAC_BATCH_JIT", "compile")
+    combos = all_combos(3)
+    f = Fault.for_case(plant.case, 8)
+    ref = run_events(plant, [f], combos, t_end=3.0, jit="eager")[0]
+    res = run_events(plant, [f], combos, t_end=3.0)[0]
+    assert not integrate._COMPILED.get("failed"), "torch.compile failed on this machine"
+    assert res.ok.all() and np.allclose(res.S, ref.S, rtol=1e-9, atol=0)
+    from torch._dynamo.utils import counters
+
+    other = BatchPlant.build("kundur", "OC9")
+    graphs = counters["stats"]["unique_graphs"]
+    r9 = run_events(other, [f], combos, t_end=3.0)[0]
+    e9 = run_events(other, [f], combos, t_end=3.0, jit="eager")[0]
+    assert counters["stats"]["unique_graphs"] == graphs  # no recompilation for the new OC
+    assert np.allclose(r9.S, e9.S, rtol=1e-9, atol=0)
+    assert not np.allclose(r9.S, res.S)  # a different plant, not a stale one
+
+
+def test_batch_jit_setting_is_checked(monkeypatch):
+    from tac.grid.batch.run import default_jit
+
+    monkeypatch.setenv("TAC_BATCH_JIT", "fast")
+    with pytest.raises(ConfigError, match="TAC_BATCH_JIT"):
+        default_jit(1024)
+    monkeypatch.delenv("TAC_BATCH_JIT")
+    assert default_jit(1024) == "compile" and default_jit(8) == "eager"
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_cuda_path_matches_cpu(plant):
+    combos = all_combos(3)
+    f = Fault.for_case(plant.case, 8)
+    cpu = run_events(plant, [f], combos, t_end=3.0, jit="eager")[0]
+    gpu_plant = BatchPlant.build(plant.case, plant.oc, device="cuda", andes_engine=plant.andes)
+    gpu = run_events(gpu_plant, [f], combos, t_end=3.0)[0]
+    assert gpu.ok.all() and np.allclose(gpu.S, cpu.S, rtol=1e-9)

@@ -7,12 +7,13 @@ import copy
 import pytest
 import yaml
 
+from tac.combos import all_combos
 from tac.errors import ConfigError
 from tac.grid import load_case
 from tac.grid.case import resolve_case_path
-from tac.grid.engine import all_combos
+from tac.grid.factory import sample_oc
 from tac.grid.fault import Fault
-from tac.grid.oc import OperatingCondition, sample_oc
+from tac.grid.oc import OperatingCondition
 
 
 @pytest.fixture(scope="module")

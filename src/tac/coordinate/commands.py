@@ -13,7 +13,6 @@ from tac.learn.artifact import load_model
 
 from .bench import random_y0, synthetic_like, time_decisions
 from .decide import Coordinator
-from .search import exhaustive
 
 
 def _line(tag: str, r: dict) -> str:
@@ -52,22 +51,27 @@ def cmd_bench_decide(a: argparse.Namespace) -> int:
         r = time_decisions(c, y0s, max(20, a.repeats // 10), method="local", budget_s=a.budget_s)
         results[f"nc{n_c}_local"] = r
         print(_line(f"n_c={n_c} local search", r))
+        if n_c > 16:  # the coordinator as deployed: no table beyond 16 DCs, auto = local
+            r = time_decisions(Coordinator(m), y0s, max(20, a.repeats // 10), budget_s=a.budget_s)
+            results[f"nc{n_c}_auto"] = r
+            print(_line(f"n_c={n_c} auto (no table)", r))
         if a.check_local and n_c <= 20:
             agree, regrets = 0, []
             for y in y0s[: a.check_local]:
-                with torch.inference_mode():
-                    fn = c.score_fn(c._state(y))
-                    ex = exhaustive(fn, n_c)
+                ex = c.decide(y, method="exhaustive")
                 d = c.decide(y, method="local")
                 agree += int(np.array_equal(d.q, ex.q))
-                regrets.append(d.S_hat_chosen / float(c.to_S(ex.value)) - 1)
+                regrets.append(max(0.0, d.S_hat_chosen / ex.S_hat_chosen - 1))
             results[f"nc{n_c}_local_vs_exhaustive"] = {
+                "n": a.check_local,
                 "agree": agree / a.check_local,
+                "mean_regret": float(np.mean(regrets)),
                 "max_regret": float(max(regrets)),
             }
             print(
                 f"  local vs exhaustive on {a.check_local} y0: same q {agree}/{a.check_local}, "
-                f"max estimated regret {100 * max(regrets):.3f} %"
+                f"estimated regret mean {100 * np.mean(regrets):.3f} % "
+                f"max {100 * max(regrets):.3f} %"
             )
     if model.n_c == 7:
         r128 = results["model_nc7"]
@@ -119,7 +123,7 @@ def register(cli) -> None:
     p.add_argument(
         "--check-local",
         type=int,
-        default=5,
+        default=20,
         help="compare local search to exhaustive on this many y0 per n_c (0 = skip)",
     )
     p.add_argument("--budget-s", type=float, default=20.0, help="time cap per timing series")

@@ -15,10 +15,22 @@ and left out of the search (the combinations where they are on are never candida
 Methods: ``exhaustive`` (one batched evaluation of the pre-computed combinations, argmin),
 ``sequential`` (the paper's per-DC sequence), ``local`` (greedy best-improvement 1-/2-flip local
 search with restarts, for large n_c), ``auto`` (exhaustive up to `max_exhaustive` DCs, else local).
+
+On a CPU model the decision runs on a numpy twin of the net (`fast.FastNet`: members stacked, the
+combination embeddings tabulated, the headless structured score one matvec), ~10x faster than
+the torch ops. Its values equal the torch net's within float32 rounding; for up to
+`EXACT_COMBOS` combinations an argmin whose runner-up is within `TIE_TOL` of it (where rounding
+could swap them) is re-decided on the torch path, so the decisions are the torch path's exactly
+(beyond, and in the searches, the argmin of the numpy values: they differ only where two
+combinations are within float32 rounding). Beyond `max_exhaustive` DCs there is no table: the
+searches run the combination towers in numpy on their batches, each combination once per
+decision (n_c = 20: ~2500 distinct of ~9000 evaluations, p50 ~6-13 ms on one shared core).
 """
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -29,9 +41,15 @@ from tac.errors import ConfigError
 from tac.learn.artifact import TAModel
 from tac.learn.data import all_combos
 
+from .fast import FastNet, Unsupported
 from .search import exhaustive, local_search, sequential
 
 METHODS = ("auto", "exhaustive", "sequential", "local")
+MEMO_MAX_NC = 22  #: a search keeps its values by code (2^n_c x 8 bytes) up to this many DCs
+EXACT_COMBOS = 1 << 12  #: up to this many combinations a near-tie is re-decided on the torch path
+TIE_TOL = 1e-5  #: near-tie: runner-up - best <= tol * (1 + |best|) (standardised log TA), tol =
+# max(TIE_TOL, 8 x the relative numpy-torch difference measured at start); wecc179/default: the
+# values differ by <= 1.5e-6 (~3 float32 ulp, 5000 random y0), ~0.2 % of y0 are near-ties
 
 
 @dataclass
@@ -56,7 +74,12 @@ class Decision:
 
 
 class Coordinator:
-    """A model prepared for repeated decisions (tensors pre-built, inference mode, CPU friendly)."""
+    """A model prepared for repeated decisions (tensors pre-built, inference mode, CPU friendly).
+
+    fast: decide on the numpy twin of the net where it has one (CPU models; see the module doc);
+    False keeps every decision on the torch path. Not for concurrent use from several threads
+    without need: the numpy path works in buffers of the coordinator (a lock serialises it).
+    """
 
     def __init__(
         self,
@@ -65,6 +88,7 @@ class Coordinator:
         max_exhaustive: int = 16,
         threads: int | None = None,
         local_restarts: int = 8,
+        fast: bool = True,
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"coordinator method {method!r}: use one of {METHODS}")
@@ -84,11 +108,45 @@ class Coordinator:
         self._e_all = None
         self._codes = None
         self._valid: dict[int, torch.Tensor] = {}
+        self.fast: FastNet | None = None
+        if fast and dev.type == "cpu":
+            try:
+                self.fast = FastNet(self.net, self.n_c)
+            except Unsupported:
+                self.fast = None
+        self._np_mean = np.asarray(model.scaler.mean, np.float32)
+        self._np_inv_std = np.asarray(1.0 / model.scaler.std, np.float32)
+        self._F = int(self._np_mean.shape[0])
+        self._E = None  # [2^n_c, D] float32: the numpy path's pre-computed combinations
+        self._masks: dict[bytes, tuple] = {}
+        self._all_in = np.ones(self.n_c, bool)
+        self._all_in.flags.writeable = False
+        self._pow2 = np.int64(1) << np.arange(self.n_c, dtype=np.int64)
+        K = 2**self.n_c
         if self.n_c <= max_exhaustive:
-            with torch.inference_mode():
-                c = torch.as_tensor(all_combos(self.n_c), dtype=torch.float32, device=dev)
-                self._e_all = self.net.combo(c)
-                self._codes = torch.arange(2**self.n_c, device=dev)
+            if self.fast is not None:
+                self._E = self.fast.table(np.arange(K))
+                self._tbuf = np.empty(K, np.float32)
+            if self.fast is None or K <= EXACT_COMBOS:  # the torch path's (near-tie re-decision)
+                with torch.inference_mode():
+                    c = torch.as_tensor(all_combos(self.n_c), dtype=torch.float32, device=dev)
+                    self._e_all = self.net.combo(c)
+            self._codes = torch.arange(K, device=dev)
+        self._guard = K <= EXACT_COMBOS
+        self.near_ties = 0  #: decisions the numpy path handed to the torch path
+        self._lock = threading.Lock()
+        self._memo: tuple[np.ndarray, np.ndarray] | None = None
+        self._gen = 0
+        self.tie_tol = TIE_TOL
+        if self._guard and self._E is not None and self._e_all is not None:
+            self.tie_tol = max(TIE_TOL, 8 * self._rounding())
+        tg = model.target
+        self._lo, self._hi = getattr(tg, "lo", -np.inf), getattr(tg, "hi", np.inf)
+        self._S_ok = True
+        probe = np.array([-1e30, -50.0, -3.3, -0.1, 0.0, 0.7, 2.5, 50.0, 1e30, np.inf, -np.inf])
+        with np.errstate(all="ignore"):
+            self._S_ok = np.array_equal(self._S_of(probe.copy()), self.to_S(probe))
+        self._combos = all_combos(self.n_c) if self._E is not None and K <= 1 << 16 else None
 
     def warm_up(self, repeats: int = 20) -> float:
         """Decide on the scaler's mean y0 (and every single-DC outage) `repeats` times, so that
@@ -100,6 +158,8 @@ class Coordinator:
             if i % 2:
                 mask[(i // 2) % self.n_c] = False
             d = self.decide(y0, mask)
+            if self.fast is not None and self._guard and i < 4:  # the near-tie path too
+                self._decide_torch(y0, mask, self._auto(self.method), time.perf_counter())
         self.decide(y0)
         return d.inference_ms if d is not None else 0.0
 
@@ -132,6 +192,24 @@ class Coordinator:
             raise ConfigError(f"in_service has {m.shape[0]} entries, model has {self.n_c} DCs")
         return m
 
+    def _mask_info(self, mask: np.ndarray) -> tuple:
+        """(excluded ids, penalty [K] float32: +inf where an out-of-service DC is on, that
+        [K] bool, the number of the others) for this mask (penalty, bool None: all in service)."""
+        key = mask.tobytes()
+        info = self._masks.get(key)
+        if info is None:
+            oos = int(self._pow2[~mask].sum())
+            excluded = [d for d, m in zip(self.model.dc_ids, mask, strict=True) if not m]
+            pen = invalid = None
+            n_valid = 2 ** int(mask.sum())
+            if oos and self._E is not None:
+                invalid = (np.arange(2**self.n_c, dtype=np.int64) & oos) != 0
+                pen = np.where(invalid, np.float32(np.inf), np.float32(0)).astype(np.float32)
+            info = (excluded, pen, invalid, n_valid)
+            if len(self._masks) < 4096:
+                self._masks[key] = info
+        return info
+
     def _valid_mask(self, oos_bits: int) -> torch.Tensor:
         v = self._valid.get(oos_bits)
         if v is None:
@@ -148,8 +226,88 @@ class Coordinator:
 
         return f
 
+    def np_score_fn(self, xa: np.ndarray):
+        """`score_fn` on the numpy path, for [x, 1] (x standardised, float32 [F+1])."""
+        fast, E, pow2 = self.fast, self._E, self._pow2
+        st = fast.copy_state(fast.state(xa))
+        bits = np.arange(self.n_c, dtype=np.int64)
+
+        def score(codes: np.ndarray) -> np.ndarray:
+            if E is not None:
+                return fast.score(st, E[codes])
+            return fast.score_combos(st, (codes[:, None] >> bits) & 1)
+
+        if self.n_c > MEMO_MAX_NC:
+            return lambda c: score(np.asarray(c).astype(np.int64) @ pow2)
+        # each combination once per decision (a local search meets most of them several
+        # times, ~4x on n_c = 20): values by code, valid where stamp == this decision's number
+        if self._memo is None:
+            self._memo = (np.zeros(2**self.n_c, np.int32), np.zeros(2**self.n_c, np.float32))
+        stamp, vals = self._memo
+        self._gen = self._gen + 1 if self._gen < 2**31 - 1 else 1
+        if self._gen == 1:
+            stamp[:] = 0
+        gen = self._gen
+
+        def f(c: np.ndarray) -> np.ndarray:
+            codes = np.asarray(c).astype(np.int64) @ pow2
+            need = stamp[codes] != gen
+            if need.any():
+                new = np.unique(codes[need])
+                vals[new] = score(new)
+                stamp[new] = gen
+            return vals[codes]
+
+        return f
+
     def to_S(self, t):
         return self.model.target.to_S(t)
+
+    def _rounding(self, n: int = 16) -> float:
+        """max |t_numpy - t_torch| / (1 + |t_torch|) over all combinations of n random x."""
+        x = np.random.default_rng(0).standard_normal((n, self._F)).astype(np.float32)
+        with torch.inference_mode():
+            tt = self.net.score(self.net.state(torch.as_tensor(x)), self._e_all).numpy()
+        err = 0.0
+        for i in range(n):
+            t = self.fast.score(self.fast.state_of(x[i]), self._E)
+            err = max(err, float(np.max(np.abs(t - tt[i]) / (1 + np.abs(tt[i])))))
+        return err
+
+    def _S_of(self, tv: np.ndarray) -> np.ndarray:
+        """`to_S` of a float64 array, in place (the same float ops as TargetScaler.to_S:
+        clip, * sigma, + mu, exp; np.clip costs more than the rest together); checked against
+        it once (self._S_ok), else to_S."""
+        if not self._S_ok:
+            return self.to_S(tv)
+        np.maximum(tv, self._lo, out=tv)
+        np.minimum(tv, self._hi, out=tv)
+        tv *= self._sigma
+        tv += self._mu
+        return np.exp(tv, out=tv)
+
+    def _bits_of(self, k: int) -> np.ndarray:
+        return ((k >> np.arange(self.n_c)) & 1).astype(np.uint8)
+
+    def _auto(self, method: str) -> str:
+        if method == "auto":
+            return "exhaustive" if self.n_c <= self.max_exhaustive else "local"
+        return method
+
+    def _x(self, y0) -> np.ndarray:
+        """[x, 1]: y0 standardised in float32 as the torch path does (a buffer of self.fast)."""
+        y = y0 if isinstance(y0, np.ndarray) else np.asarray(y0)
+        if y.size != self._F:
+            raise ConfigError(
+                f"y0 has {y.size} features, model {self.model.model_id!r} "
+                f"expects {self._F} ({self.model.feature_names[:3]}...)"
+            )
+        xa = self.fast._xa
+        x = xa[:-1]
+        np.copyto(x, y.reshape(-1), casting="unsafe")  # float32(y0), then in float32:
+        x -= self._np_mean
+        x *= self._np_inv_std
+        return xa
 
     # -- the decision ------------------------------------------------------------------------
     def decide(self, y0, in_service=None, method: str | None = None) -> Decision:
@@ -157,10 +315,73 @@ class Coordinator:
         method = method or self.method
         if method not in METHODS:
             raise ConfigError(f"coordinator method {method!r}: use one of {METHODS}")
-        mask = self._mask(in_service)
+        mask = self._all_in if in_service is None else self._mask(in_service)
+        method = self._auto(method)
+        if self.fast is not None:
+            with self._lock:  # the numpy path works in buffers of this coordinator
+                d = self._decide_fast(y0, mask, method, t0)
+            if d is not None:
+                return d
+            self.near_ties += 1
+        return self._decide_torch(y0, mask, method, t0)
+
+    def _decide_fast(self, y0, mask: np.ndarray, method: str, t0: float) -> Decision | None:
+        """The numpy path; None where the torch path must decide (a near-tie, non-finite)."""
+        x = self._x(y0)
+        excluded, pen, invalid, n_valid = self._mask_info(mask)
+        S_all = None
+        if method == "exhaustive" and self._E is not None:
+            t = self.fast.score(self.fast.state(x), self._E, out=self._tbuf)
+            v_max = t[int(t.argmax())]  # NaN or +inf anywhere -> here (before the mask's +inf)
+            if pen is not None:
+                t += pen
+            k = int(t.argmin())
+            v1 = t[k]
+            if self._guard:
+                t[k] = np.inf
+                v2 = t[int(t.argmin())]
+                t[k] = v1
+                if not v2 - v1 > self.tie_tol * (1.0 + abs(v1)):  # near-tie or NaN: torch decides
+                    return None
+            if not (math.isfinite(v1) and math.isfinite(v_max)):  # torch counts, marks them
+                return None
+            tv = t.astype(float)
+            S_all = self._S_of(tv)
+            if invalid is not None:
+                S_all[invalid] = np.nan
+            n_eval = n_valid
+            q = self._combos[k].copy() if self._combos is not None else self._bits_of(k)
+            S_chosen = float(S_all[k])
+            S_off = float(S_all[0])
+        else:
+            fn = self.np_score_fn(x)
+            free = np.nonzero(mask)[0]
+            if method == "exhaustive":
+                r = exhaustive(fn, self.n_c, free)
+            elif method == "sequential":
+                r = sequential(fn, self.n_c, free)
+            else:
+                r = local_search(fn, self.n_c, free, restarts=self.local_restarts)
+            q, n_eval = r.q, r.evaluations
+            S_chosen = float(self.to_S(r.value))
+            S_off = float(self.to_S(float(fn(np.zeros((1, self.n_c), np.uint8))[0])))
+        ms = (time.perf_counter() - t0) * 1e3
+        return Decision(
+            q=q,
+            dc_ids=list(self.model.dc_ids),
+            S_hat_chosen=S_chosen,
+            S_hat_all_off=S_off,
+            S_hat_all=S_all,
+            excluded=list(excluded),
+            inference_ms=ms,
+            method=method,
+            evaluations=n_eval,
+            model_id=self.model.model_id,
+        )
+
+    def _decide_torch(self, y0, mask: np.ndarray, method: str, t0: float) -> Decision:
+        """The torch path (the reference: GPU models, nets without a numpy twin, near-ties)."""
         free = np.nonzero(mask)[0]
-        if method == "auto":
-            method = "exhaustive" if self.n_c <= self.max_exhaustive else "local"
         with torch.inference_mode():
             s = self._state(y0)
             S_all = None

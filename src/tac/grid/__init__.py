@@ -13,17 +13,13 @@ Units: frequencies Hz, speeds pu, voltages pu / rad, line flows MW ("a-b" = all 
 H in s on the system base (100 MVA), S in pu*s on the system base (tac.energy).
 """
 
+from tac.combos import all_combos
+from tac.grid.algorithm1 import total_action_batch
 from tac.grid.case import Case, load_case
-from tac.grid.engine import (
-    BatchResult,
-    Engine,
-    Measurements,
-    all_combos,
-    make_engine,
-    total_action_batch,
-)
+from tac.grid.engine import BatchResult, Engine, Measurements
+from tac.grid.factory import make_engine, sample_oc
 from tac.grid.fault import Fault
-from tac.grid.oc import OperatingCondition, sample_oc
+from tac.grid.oc import OperatingCondition
 
 __all__ = [
     "BatchResult",

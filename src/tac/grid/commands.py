@@ -1,4 +1,4 @@
-"""`tac report plant`, `tac grid check`, `tac validate engines`, `tac bench engines`."""
+"""`tac report plant`, `tac grid check`, `tac validate engines`."""
 
 from __future__ import annotations
 
@@ -43,15 +43,6 @@ def _validate(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
-def _bench(args: argparse.Namespace) -> int:
-    from tac.grid.batch.bench import bench
-
-    devices = tuple(d for d in args.devices.split(",") if d)
-    bench(args.case, args.oc, args.faults, args.andes_sims, args.t_end, args.h, args.threads,
-          devices)
-    return 0
-
-
 def register(cli) -> None:
     v = cli.command("validate", "engines", help="batch engine vs ANDES: TA error per combination, "
                     "Spearman per event, speed RMSE; writes a Markdown report + PNG", func=_validate)
@@ -64,17 +55,6 @@ def register(cli) -> None:
     v.add_argument("--reference", default=None,
                    help="ANDES dataset folder: take the ANDES TA from it instead of simulating")
     v.add_argument("--out", default=None, help="report folder (default reports/engines/<case>)")
-    b = cli.command("bench", "engines", help="simulations per hour: ANDES vs the batch engine, "
-                    "same case, horizon and combinations, in one run", func=_bench)
-    b.add_argument("--case", required=True)
-    b.add_argument("--oc", default=None)
-    b.add_argument("--faults", type=int, default=None, help="first N fault buses (default: all)")
-    b.add_argument("--andes-sims", type=int, default=3, help="ANDES simulations timed")
-    b.add_argument("--t-end", type=float, default=None)
-    b.add_argument("--h", type=float, default=None, help="batch engine step (default 1/60 s)")
-    b.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
-    b.add_argument("--devices", default="cpu,cuda", help="batch devices to time (cuda if present)")
-
     p = cli.command("report", "plant", help="plant report: modes, OCs, TA table, E(t) plots",
                     func=_report_plant)
     p.add_argument("--case", required=True)

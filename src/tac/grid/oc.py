@@ -12,8 +12,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tac.errors import ConfigError, SimulationError
-
 
 @dataclass(frozen=True)
 class OperatingCondition:
@@ -45,40 +43,20 @@ def resolve_oc(case, oc: OperatingCondition | str | None) -> OperatingCondition:
     return oc
 
 
-def sample_oc(case, seed: int, check: bool = True, max_tries: int = 20) -> OperatingCondition:
-    """A random OC (load and wind scalings drawn uniformly in the case's sampler ranges).
-
-    Reproducible from ``seed``; with ``check`` the draw is repeated (same seed stream) until the
-    power flow converges, voltages stay in the case's limits and dynamic initialisation succeeds.
-    """
+def draw_oc(case, seed: int):
+    """Random OCs, reproducible from ``seed``: load and wind scalings drawn uniformly in the
+    case's sampler ranges (an endless stream; :func:`tac.grid.factory.sample_oc` keeps the first
+    feasible one)."""
     rng = np.random.default_rng(seed)
     lo_l, hi_l = case.spec.sampler.load_scale
     lo_w, hi_w = case.spec.sampler.wind_scale
-    reasons = []
-    for k in range(max_tries):
-        oc = OperatingCondition(
+    k = 0
+    while True:
+        yield OperatingCondition(
             name=f"rand{seed}" + (f"_{k}" if k else ""),
             load_scale=round(float(rng.uniform(lo_l, hi_l)), 4),
             wind_scale=round(float(rng.uniform(lo_w, hi_w)), 4),
             description=f"random OC, seed {seed}, draw {k}",
             seed=seed,
         )
-        if not check:
-            return oc
-        try:
-            check_oc(case, oc)
-            return oc
-        except SimulationError as exc:
-            reasons.append(str(exc))
-    raise ConfigError(
-        f"case {case.case_id}: no feasible random OC in {max_tries} draws for seed {seed}: "
-        + " | ".join(reasons[-3:])
-    )
-
-
-def check_oc(case, oc: OperatingCondition, engine: str = "andes") -> dict:
-    """Build the plant at ``oc``; raise SimulationError if infeasible. Returns the engine's OC report."""
-    from tac.grid.engine import make_engine
-
-    eng = make_engine(engine, case, oc)
-    return eng.oc_report()
+        k += 1

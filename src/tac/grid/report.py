@@ -19,7 +19,7 @@ import numpy as np
 from tac.config import shown_path
 from tac.energy import oscillation_energy
 from tac.grid.case import Case
-from tac.grid.engine import make_engine
+from tac.grid.factory import make_engine
 from tac.grid.fault import Fault
 
 PAPER_FIXED_BUSES = (63, 79, 107, 140)
@@ -380,7 +380,7 @@ def _ta_section(case, data, fixed, out, plt, log, plot_events: int = 6) -> list[
 
 def energy_traces(case, oc, fault, combos, t_end=None, t_switch=None):
     """E(t) of a few combinations (simulated), for plots when a dataset has no traces."""
-    from tac.grid.engine import total_action_batch
+    from tac.grid.algorithm1 import total_action_batch
 
     res = total_action_batch(case, oc, fault, combos=combos, t_end=t_end, t_switch=t_switch,
                              keep_traces=True)

@@ -87,7 +87,7 @@ def _superset(args: argparse.Namespace) -> int:
 
 def _pick(args: argparse.Namespace) -> int:
     from tac.grid.case import load_case
-    from tac.grid.engine import make_engine
+    from tac.grid.factory import make_engine
     from tac.mbc.initial import initial_condition
     from tac.mbc.superset import Superset
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from tac.energy import oscillation_energy, total_action
 from tac.errors import ConfigError
-from tac.grid.engine import CLEAR_EPS, clearing_features, pre_fault_features
 from tac.grid.fault import Fault
+from tac.grid.features import CLEAR_EPS, clearing_features, pre_fault_features
 
 T0_CHOICES = ("clear", "switch")
 

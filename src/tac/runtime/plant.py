@@ -23,8 +23,8 @@ import numpy as np
 from tac.config import parse_config, read_yaml
 from tac.energy import oscillation_energy, total_action
 from tac.errors import ConfigError
-from tac.grid.engine import CLEAR_EPS
 from tac.grid.fault import Fault
+from tac.grid.features import CLEAR_EPS
 from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
 
 APPLIED, CLEARED = 0, 1

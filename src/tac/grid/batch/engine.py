@@ -14,6 +14,7 @@ import torch
 
 from tac.errors import SimulationError
 from tac.grid.andes_engine import line_flows_mw
+from tac.grid.batch.devices.base import Ctx
 from tac.grid.batch.integrate import Stepper
 from tac.grid.batch.run import DEFAULT_H, BatchPlant
 from tac.grid.engine import Engine, Measurements
@@ -22,7 +23,7 @@ from tac.grid.fault import Fault
 
 class BatchEngine(Engine):
     def __init__(self, case, oc, h: float = DEFAULT_H, device: str | None = "cpu",
-                 traced: bool = True, **_):
+                 jit: str = "trace", **_):
         self.plant = BatchPlant.build(case, oc, device=device, all_measurements=True)
         self.case, self.oc = self.plant.case, self.plant.oc
         self.m = self.plant.model
@@ -36,7 +37,8 @@ class BatchEngine(Engine):
         self._bf_of_bus = {}
         for k, uid in enumerate(bf_bus):
             self._bf_of_bus.setdefault(self.m.pd.bus_idx[uid], k)
-        self._traces = {} if traced else None  # see Stepper._traced_rk4
+        self.jit = jit  # see Stepper._jitted
+        self._jit_cache: dict = {}
         self.reset()
         self.st.warm_up()
 
@@ -50,7 +52,7 @@ class BatchEngine(Engine):
         return self._H.copy()
 
     def reset(self) -> None:
-        self.st = Stepper(self.m, 1, self.h, traces=self._traces)
+        self.st = Stepper(self.m, 1, self.h, cache=self._jit_cache, jit=self.jit)
         self._events: list[tuple[float, str, Fault | None]] = []
         self._fault_bus: int | None = None
         self._trace_t = [0.0]
@@ -130,7 +132,8 @@ class BatchEngine(Engine):
     def measure(self) -> Measurements:
         m, st = self.m, self.st
         with torch.no_grad():
-            V = m.network(st.x, st.fault, st.v_guess, full=True)[:, 0].cpu().numpy()
+            c = Ctx(st.x, st.q, st.fault, st.a_ref, None, st.v_guess)
+            V = m.network(c, full=True).complex()[:, 0].cpu().numpy()
         b = m.p["BusFreq"]
         Ly, Wx = m.get(st.x, "BusFreq", "L_y"), m.get(st.x, "BusFreq", "WO_x")
         f = (1 + b.iwn * (Ly - Wx) / b.Tw)[:, 0].cpu().numpy()

@@ -7,6 +7,7 @@ part is integrated once per fault and then fanned out to the 2^n_c combinations.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Sequence
 from contextlib import contextmanager
@@ -18,11 +19,13 @@ import torch
 from tac.combos import all_combos
 from tac.energy import W_S_60HZ
 from tac.errors import ConfigError, SimulationError
+from tac.grid.batch.blocks import Cx
 from tac.grid.batch.integrate import Stepper
 from tac.grid.batch.model import BatchModel
 from tac.grid.batch.plantdata import extract, prune_bus_freq
-from tac.grid.engine import BatchResult, pre_fault_features
+from tac.grid.engine import BatchResult
 from tac.grid.fault import Fault
+from tac.grid.features import pre_fault_features
 from tac.grid.oc import OperatingCondition, resolve_oc
 
 DEFAULT_H = 1.0 / 60.0  # see tac.grid.batch.integrate for the choice
@@ -102,6 +105,20 @@ class BatchPlant:
         return int(hit[0])
 
 
+def default_jit(B: int, device: str = "cpu") -> str:
+    """``TAC_BATCH_JIT`` (eager | compile) if set, else compile for large batches on CPU (on a
+    GPU, large batches already amortise the launches, and Inductor would need Triton)."""
+    env = os.environ.get("TAC_BATCH_JIT")
+    if env:
+        if env not in ("eager", "compile"):
+            raise ConfigError(f"TAC_BATCH_JIT={env!r}: use eager or compile")
+        return env
+    return "compile" if B >= COMPILE_MIN_BATCH and str(device) == "cpu" else "eager"
+
+
+COMPILE_MIN_BATCH = 256
+
+
 def _segments(t0: float, t1: float, h: float) -> tuple[int, float]:
     n = max(1, math.ceil((t1 - t0) / h - 1e-9))
     return n, (t1 - t0) / n
@@ -119,12 +136,14 @@ def run_events(
     keep_speeds: bool = False,
     progress=None,
     raise_pre: bool = True,
+    jit: str | None = None,
 ) -> list[BatchResult]:
     """Total Action of every combination for each fault of ``faults`` at the plant's OC.
 
     Returns one :class:`BatchResult` per fault (the same record the ANDES path returns). A fault
     whose trajectory diverges before switching has no valid features: SimulationError, or with
-    ``raise_pre=False`` a result with ``info["error"]`` and every combination failed."""
+    ``raise_pre=False`` a result with ``info["error"]`` and every combination failed.
+    ``jit``: how the fanned-out batch steps (:class:`Stepper`; default :func:`default_jit`)."""
     case, m = plant.case, plant.model
     sp = case.spec
     t_switch = sp.t_switch if t_switch is None else t_switch
@@ -180,10 +199,11 @@ def run_events(
         pre_bad = st.bad.clone()
         # --- stage 2: fan out to the combinations ---
         B = nf * K
-        st2 = Stepper(m, B, h)
+        st2 = Stepper(m, B, h, jit=jit or default_jit(B, str(dev)))
         rep = lambda a: a.repeat_interleave(K, dim=-1)  # noqa: E731  (sample = fault * K + combo)
         st2.x, st2.a_ref, st2.t = [rep(a) for a in st.x], rep(st.a_ref), st.t
-        st2.v_guess = rep(st.v_guess) if st.v_guess is not None else None
+        if st.v_guess is not None:
+            st2.v_guess = Cx(rep(st.v_guess.re), rep(st.v_guess.im))
         st2.bad, st2.bad_t = rep(st.bad), rep(st.bad_t)
         qc = torch.as_tensor(combos[:, dc_pos].T, dtype=dt, device=dev)  # [n_dc, K]
         st2.q = qc.repeat(1, nf)
@@ -218,7 +238,7 @@ def run_events(
             combos=combos, S=np.where(ok, S2[i], np.nan), ok=ok, reasons=reasons,
             y01=plant.y01.copy(), y02=y02[i], wall_s=wall / nf,
             info={"oc": plant.oc.to_dict(), "fault": f.to_dict(), "engine": "batch",
-                  "h": h, "device": str(dev), **plant.andes.oc_report()},
+                  "h": h, "device": str(dev), "jit": st2.jit, **plant.andes.oc_report()},
         )
         if keep_traces or keep_speeds:
             t_all = np.concatenate([t_pre, t_post[1:]])

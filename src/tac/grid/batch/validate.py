@@ -17,7 +17,7 @@ import numpy as np
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
-from tac.grid.engine import total_action_batch
+from tac.grid.algorithm1 import total_action_batch
 from tac.grid.fault import Fault
 
 TARGETS = {"median_rel_err": 0.03, "max_rel_err": 0.10, "spearman": 0.98}
@@ -46,7 +46,7 @@ class EventCheck:
 
 def andes_speeds(eng, case, fault: Fault, combo, t_switch: float, t_end: float):
     """(t, w [T, p]) of one ANDES run on the data-generation path."""
-    from tac.grid.engine import CLEAR_EPS
+    from tac.grid.features import CLEAR_EPS
 
     eng.reset()
     eng.schedule_fault(fault)
