@@ -217,6 +217,14 @@ class Coordinator:
             self._valid[oos_bits] = v
         return v
 
+    def _search(self, fn, method: str, free: np.ndarray):
+        """The non-tabulated methods on a batch scorer ``fn``."""
+        if method == "exhaustive":
+            return exhaustive(fn, self.n_c, free)
+        if method == "sequential":
+            return sequential(fn, self.n_c, free)
+        return local_search(fn, self.n_c, free, restarts=self.local_restarts)
+
     def score_fn(self, s: torch.Tensor):
         """Batch scorer on standardised log TA for a fixed state (used by the searches)."""
 
@@ -355,13 +363,7 @@ class Coordinator:
             S_off = float(S_all[0])
         else:
             fn = self.np_score_fn(x)
-            free = np.nonzero(mask)[0]
-            if method == "exhaustive":
-                r = exhaustive(fn, self.n_c, free)
-            elif method == "sequential":
-                r = sequential(fn, self.n_c, free)
-            else:
-                r = local_search(fn, self.n_c, free, restarts=self.local_restarts)
+            r = self._search(fn, method, np.nonzero(mask)[0])
             q, n_eval = r.q, r.evaluations
             S_chosen = float(self.to_S(r.value))
             S_off = float(self.to_S(float(fn(np.zeros((1, self.n_c), np.uint8))[0])))
@@ -399,12 +401,7 @@ class Coordinator:
                 n_eval = int(np.isfinite(tv).sum())
             else:
                 fn = self.score_fn(s)
-                if method == "exhaustive":
-                    r = exhaustive(fn, self.n_c, free)
-                elif method == "sequential":
-                    r = sequential(fn, self.n_c, free)
-                else:
-                    r = local_search(fn, self.n_c, free, restarts=self.local_restarts)
+                r = self._search(fn, method, free)
                 q, t_chosen, n_eval = r.q, r.value, r.evaluations
                 t_off = float(fn(np.zeros((1, self.n_c), np.uint8))[0])
         ms = (time.perf_counter() - t0) * 1e3
