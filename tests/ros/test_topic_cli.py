@@ -63,9 +63,14 @@ def test_yaml_is_field_by_field_as_ros2_prints_it():
 
 
 def test_list_shows_the_topic_with_its_type(publisher):
-    out = _tac("list", "-t")
-    assert out.returncode == 0, out.stderr
-    assert f"{TOPIC} [tac_msgs/msg/PmuSample]" in out.stdout.splitlines()
+    # discovery of a fresh process can take seconds on a loaded CI machine: up to three tries
+    # (one CI run saw only the lister's own topics within --spin-time 2)
+    for _ in range(3):
+        out = _tac("list", "-t", "--spin-time", "4")
+        assert out.returncode == 0, out.stderr
+        if f"{TOPIC} [tac_msgs/msg/PmuSample]" in out.stdout.splitlines():
+            break
+    assert f"{TOPIC} [tac_msgs/msg/PmuSample]" in out.stdout.splitlines(), out.stdout
 
 
 def test_echo_once_and_count(publisher):
