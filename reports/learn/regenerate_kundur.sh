@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the shipped Kundur TA models (models/kundur/) and their reports (reports/learn/kundur/)
-# from the dataset data/kundur (tac data generate, 13 OCs x faults 6,7,8,9 x 8 combinations).
+# from the dataset data/kundur (tac data generate --engine batch, 13 OCs x faults 6,7,8,9 x 8
+# combinations), made here first.
 # One CPU thread; about 15 minutes on a shared 2-core machine. Run from the repository root.
 set -euo pipefail
 D=data/kundur
@@ -9,6 +10,8 @@ R=reports/learn/kundur
 ST="--arch structured --width 32 --enc-hidden 64x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 400 --batch-size 4 --threads 1 --quiet"
 ML="--arch mlp --hidden 256x3 --lr 3e-3 --epochs 400 --batch-size 4 --threads 1 --quiet"
 
+# 0. the dataset (the batch engine; resumable: a complete data set is kept)
+tac data generate --case kundur --out $D --faults 6,7,8,9 --engine batch
 # 1. model selection: 3-fold CV grouped by OC over the grid, test on held-out OCs OC6 and OC10
 tac train --data $D --out $M/eval/ocs-OC6-OC10/structured --split "ocs:OC6,OC10" --arch structured \
   --width 32 64 --enc-hidden 64x2 --head-hidden none 32 --lr 3e-3 1e-2 --epochs 200 400 --batch-size 4 \

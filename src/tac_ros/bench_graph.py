@@ -3,7 +3,9 @@ factor with the whole graph running as processes.
 
 1. Latency: a lone coordinator and one agent process per DC run on wall time with zero injected
    latency (and a key pair made for the run: the commands are signed and verified); this process plays the supervisor and the plant: it sends pre-fault frames, the fault
-   events, and the first frame after clearing (the trigger), then waits for every agent's
+   events, and the frames of y02's span after clearing (tac.grid.features; the last one is the
+   trigger, and the clock starts when it is sent: the span itself, 0.15 s of sim time after
+   clearing at 60 fps, is the measurement's, not the graph's), then waits for every agent's
    DcStatus carrying the new decision. The supervisor's lag time is not in this path (frames go
    straight to the coordinator; add ``lag_time_s`` for the live graph). y0 values come from the
    case's data set when there is one, else from batch-engine simulations of the case's faults
@@ -41,6 +43,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     from rclpy.executors import SingleThreadedExecutor
 
     from tac.grid import load_case
+    from tac.grid.features import FEATURES
     from tac.learn import load_model
     from tac.runtime import parse_feature_names
     from tac.runtime.auth import ephemeral_keypair
@@ -107,8 +110,15 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
                 evpub.publish(e)
             spin_until(lambda: False, 0.02)
             want = k + 1
+            # the frames of y02's span after clearing (tac.grid.features); timed from the last
+            stamps = FEATURES.report_times(t + 0.05, case.spec.f_nominal)
+            for ts in stamps[:-1]:
+                m = PmuFrame(channel_names=names, values=post)
+                m.header.stamp = to_stamp(float(ts))
+                frames.publish(m)
+            spin_until(lambda: False, 0.01)
             m = PmuFrame(channel_names=names, values=post)
-            m.header.stamp = to_stamp(t + 0.06)
+            m.header.stamp = to_stamp(float(stamps[-1]))
             t0 = time.perf_counter()
             frames.publish(m)
             ok = spin_until(lambda w=want: all(got[d][0] == w for d in model.dc_ids), 5.0)

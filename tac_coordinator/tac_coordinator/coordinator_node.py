@@ -50,7 +50,8 @@ class CoordinatorNode(Node):
         self.coord = Coordinator(self.model, method=p.search, threads=1)  # one thread: no jitter
         warm_ms = self.coord.warm_up()  # the first live decision within the bench's p99
         tie, gens = parse_feature_names(self.model.feature_names)
-        self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s)
+        self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s,
+                                      case.spec.f_nominal)
         self.roster = DcRoster(self.model.dc_ids, p.heartbeat_timeout_s)
         self.tracker = CommandTracker()  # every command confirmed by the DC's status
         self.compute_latency = latency(p.compute_latency, "compute_latency")

@@ -13,7 +13,9 @@ def _frame(t, flow, f_gen, f_ref):
     return {"p[6-7]": flow, "p[4-16]": -flow, "f[10]": f_gen, "f[14]": f_ref}
 
 
-def test_capture_averages_prefault_window_and_takes_first_frame_after_clearing():
+def test_capture_averages_prefault_window_and_the_span_after_clearing():
+    from tac.grid.features import FEATURES
+
     cap = FeatureCapture(["6-7", "4-16"], [10], reference_bus=14, window_s=0.5)
     for k in range(100):  # 0 .. 1.98 s at 50 fps; flow ramps so the window mean is checkable
         t = k * 0.02
@@ -22,23 +24,42 @@ def test_capture_averages_prefault_window_and_takes_first_frame_after_clearing()
     assert cap.add_frame(2.02, _frame(2.02, 0.0, 59.5, 59.9)) is None  # fault on: nothing yet
     cap.fault_cleared(2.05)
     assert cap.add_frame(2.04, _frame(2.04, 0.0, 59.4, 59.9)) is None  # before clearing
-    got = cap.add_frame(2.06, _frame(2.06, 5.0, 60.1, 59.95))
-    assert got is not None
+    lo, hi = FEATURES.span(2.05, 60.0)
+    assert (lo, hi) == pytest.approx((2.05 + 1 / 30 + 1 / 60, 2.05 + 1 / 30 + 1 / 60 + 0.1))
+    got, span = None, []
+    for k in range(103, 115):  # 2.06 .. 2.28 s: the estimator windows of the first frames
+        t = k * 0.02           # straddle clearing; those are left out
+        f_gen = 60.0 + 0.01 * k
+        got = cap.add_frame(t, _frame(t, 5.0, f_gen, 59.95))
+        if lo + 1e-9 < t <= hi + 1e-9:
+            span.append(f_gen - 59.95)
+        if got is not None:
+            break
+        assert t < hi - 1e-9, t
+    assert got is not None and got.frame_time == pytest.approx(2.2)
     window = [100.0 + k * 0.02 for k in range(100) if 1.5 <= k * 0.02 <= 2.0]
     assert got.y0[0] == pytest.approx(np.mean(window))
     assert got.y0[1] == pytest.approx(-np.mean(window))
-    assert got.y0[2] == pytest.approx(0.15)
+    assert got.y0[2] == pytest.approx(np.mean(span)) and got.span_frames == len(span) == 5
     assert got.window_frames == len(window)
-    assert cap.add_frame(2.08, _frame(2.08, 5.0, 60.1, 59.95)) is None  # only once
+    assert cap.add_frame(2.3, _frame(2.3, 5.0, 60.1, 59.95)) is None  # only once
 
 
-def test_capture_waits_for_a_complete_frame():
+def test_capture_leaves_incomplete_frames_out_and_says_why_when_none_is_complete():
     cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
     cap.add_frame(1.0, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})
     cap.fault_applied(2.0)
     cap.fault_cleared(2.05)
-    assert cap.add_frame(2.1, {"p[6-7]": 1.0, "f[10]": float("nan"), "f[14]": 60.0}) is None
-    assert cap.add_frame(2.12, {"p[6-7]": 1.0, "f[10]": 60.2, "f[14]": 60.0}) is not None
+    assert cap.add_frame(2.15, {"p[6-7]": 1.0, "f[10]": float("nan"), "f[14]": 60.0}) is None
+    got = cap.add_frame(2.2, {"p[6-7]": 1.0, "f[10]": 60.2, "f[14]": 60.0})  # the span's last
+    assert got is not None and got.span_frames == 1 and got.y0[1] == pytest.approx(0.2)
+    cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
+    cap.add_frame(1.0, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})
+    cap.fault_applied(2.0)
+    cap.fault_cleared(2.05)
+    assert cap.add_frame(2.15, {"p[6-7]": 1.0, "f[10]": float("nan"), "f[14]": 60.0}) is None
+    assert cap.add_frame(2.3, {"p[6-7]": 1.0, "f[10]": 60.3, "f[14]": 60.0}) is None
+    assert "no complete frame in y02's span" in cap.why_no_y0() and "f[10]" in cap.why_no_y0()
 
 
 def test_roster_leaves_out_silent_and_out_of_service_dcs():

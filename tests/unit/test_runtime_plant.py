@@ -48,18 +48,31 @@ def test_unknown_pmu_in_impairments_is_refused(kundur):
 
 
 def test_online_y0_matches_the_data_set_definition(kundur):
-    """Train/serve consistency: y0 formed online from PMU samples equals the y01/y02 that
-    Algorithm 1 stores for the same (OC, fault)."""
-    from collections import defaultdict
-
+    """Train/serve consistency: y0 formed online from PMU samples (the plant's PMU estimator,
+    the capture's span) equals the y01/y02 that Algorithm 1 stores for the same (OC, fault) on
+    the same engine, whether the plant steps at the PMU rate or at the case's 1/30 s (the
+    reports inside a step are measured on the engine's state at their instant)."""
     from tac.grid import total_action_batch
-    from tac.runtime import FeatureCapture
 
     fault = Fault(8, 2.0, 2.05)
     ref = total_action_batch(kundur, None, fault, combos=np.zeros((1, len(kundur.dc_ids))),
-                             t_end=2.6)
-    eng = make_engine("andes", kundur)
-    plant = PlantRunner(kundur, eng, fleet_configs(kundur), eng.dt)  # 60 fps PMUs, 1/30 s steps
+                             t_end=2.6, engine="batch")
+    eng = make_engine("batch", kundur)
+    n_tl = len(kundur.tie_lines)
+    for step in (1 / 60, eng.dt):  # 60 fps PMUs
+        got = _online_y0(kundur, eng, fault, step)
+        np.testing.assert_allclose(got.y0[:n_tl], ref.y01, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(got.y0[n_tl:], ref.y02, rtol=1e-6, atol=1e-9)
+        assert got.span_frames == 6
+
+
+def _online_y0(kundur, eng, fault, step):
+    from collections import defaultdict
+
+    from tac.runtime import FeatureCapture
+
+    eng.reset()
+    plant = PlantRunner(kundur, eng, fleet_configs(kundur), step)
     plant.schedule_fault(fault)
     cap = FeatureCapture(kundur.tie_lines, kundur.gen_buses, kundur.reference_bus, 1.0)
     frames: dict[float, dict] = defaultdict(dict)
@@ -74,9 +87,7 @@ def test_online_y0_matches_the_data_set_definition(kundur):
         for t in sorted(frames):
             got = got or cap.add_frame(t, frames.pop(t))
     assert got is not None
-    n_tl = len(kundur.tie_lines)
-    np.testing.assert_allclose(got.y0[:n_tl], ref.y01, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(got.y0[n_tl:], ref.y02, rtol=5e-3, atol=1e-6)  # restarts of the incremental TDS: ~0.1 %
+    return got
 
 
 def _loop_run(case, ahead: bool, switch_before_take: int):

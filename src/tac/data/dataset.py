@@ -47,6 +47,9 @@ class DatasetMeta(BaseModel):
     t_switch: float  # t_a: combination switched on
     t_end: float  # t_e: S integrated up to here
     dt: float
+    # the definition y0 was read with (tac.grid.features.FEATURES.tag); the default names the
+    # one used before the field existed
+    features: str = "busfreq-at-clearing/1"
     versions: dict[str, str] = {}
     created: str = ""
 

@@ -31,6 +31,7 @@ from tac.errors import TacError
 from tac.grid import andes_codegen
 from tac.grid.case import Case, load_case
 from tac.grid.fault import Fault
+from tac.grid.features import FEATURES, check_timing
 from tac.grid.oc import OperatingCondition
 
 
@@ -77,6 +78,7 @@ def make_meta(case: Case, t_switch: float, t_end: float, engine: str = "andes") 
         t_switch=t_switch,
         t_end=t_end,
         dt=s.dt,
+        features=FEATURES.tag,
         versions=versions(),
         created=datetime.now(UTC).isoformat(timespec="seconds"),
     )
@@ -349,6 +351,7 @@ def generate(
     threads = d_threads if threads is None else max(1, int(threads))
     t_switch = case.spec.t_switch if t_switch is None else t_switch
     t_end = case.spec.t_end if t_end is None else t_end
+    check_timing(case, case.spec.t_clear, t_switch, t_end)  # every event gets its y02
     ds = Dataset.create(out, make_meta(case, t_switch, t_end, engine))
     tasks = plan(case, ocs, fault_buses, t_switch, t_end, keep_traces)
     todo = [t for t in tasks if not ds.has_event(t.event_id)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 
 def register(cli) -> None:
-    from tac.experiments import paper_commands
+    from tac.experiments import features, paper_commands
 
     paper_commands.register(cli)
+    features.register(cli)

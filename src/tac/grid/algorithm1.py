@@ -18,7 +18,13 @@ from tac.grid.case import Case, load_case
 from tac.grid.engine import BatchResult, Engine
 from tac.grid.factory import make_engine
 from tac.grid.fault import Fault
-from tac.grid.features import CLEAR_EPS, clearing_features, pre_fault_features
+from tac.grid.features import (
+    FEATURES,
+    pre_fault_features,
+    record_angles,
+    record_until,
+    y02_from_angles,
+)
 from tac.grid.oc import OperatingCondition
 
 
@@ -51,6 +57,7 @@ def total_action_batch(
             f"total_action_batch: need t_clear <= t_switch < t_end "
             f"({fault.t_clear}, {t_switch}, {t_end})"
         )
+    span_ok = record_until(FEATURES, fault.t_clear, case.spec.f_nominal) <= t_switch + 1e-9
     n_c = len(case.dc_ids)
     combos = all_combos(n_c) if combos is None else np.asarray(combos, np.uint8).reshape(-1, n_c)
     from tac.grid.batch.engine import BatchEngine
@@ -73,7 +80,7 @@ def total_action_batch(
     S = np.full(K, np.nan)
     ok = np.zeros(K, bool)
     reasons = [""] * K
-    y01 = y02 = None
+    y01 = y02 = angles = None
     t_grid = np.arange(fault.t_clear, t_end + 1e-9, trace_dt) if keep_traces else None
     E_all = np.full((K, len(t_grid)), np.nan) if keep_traces else None
     H = eng.machine_H
@@ -83,12 +90,13 @@ def total_action_batch(
         if y01 is None:
             y01 = pre_fault_features(case, eng)
         eng.schedule_fault(fault)
-        # y02 is read at the clearing instant, just before the breaker opens: at t_clear - CLEAR_EPS
-        # (an ANDES event-table point; tac.runtime samples there too)
-        eng.advance_to(fault.t_clear - CLEAR_EPS)  # raises SimulationError: the whole event fails
-        yk = clearing_features(case, eng.measure())
-        if y02 is None:
-            y02 = yk
+        eng.advance_to(fault.t_clear)  # raises SimulationError: the whole event fails
+        if y02 is None:  # the PMU reports of the span after clearing (tac.grid.features)
+            if span_ok:
+                angles = record_angles(case, eng, FEATURES)
+                y02 = y02_from_angles(FEATURES, fault.t_clear, case.spec.f_nominal, *angles)
+            else:  # switched before the span ends: y02 would depend on the combination
+                y02 = np.full(len(case.gen_buses), np.nan)
         eng.advance_to(t_switch)
         try:
             for dc, q in zip(case.dc_ids, combo, strict=True):
@@ -118,6 +126,7 @@ def total_action_batch(
         reasons=reasons,
         y01=y01,
         y02=y02,
+        angles=angles,
         t_grid=t_grid,
         E=E_all,
         wall_s=time.time() - t0,

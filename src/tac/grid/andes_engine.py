@@ -36,6 +36,8 @@ def _load(case: Case):
     return andes_codegen.load(andes_case_path(case.spec.andes_case), setup=False)
 
 
+ZERO_V = 1e-3  # pu: a bus this low that is not faulted is a spurious network solution
+
 class _Capture(logging.Handler):
     def __init__(self) -> None:
         super().__init__(logging.DEBUG)
@@ -470,15 +472,37 @@ class AndesEngine(Engine):
         ss.TDS.config.tf = target
         ok = ss.TDS.run(no_summary=True)
         if ss.TDS.busted or not ok or self.t < target - 1e-6:
-            why = (
-                "loss of synchronism (rotor angle separation > 180 deg)"
-                if ss.exit_code == 0 and ss.TDS.busted
-                else "TDS did not converge"
-            )
+            # (ANDES sets its exit code when busted: the flag alone tells the two apart)
+            why = ("loss of synchronism (rotor angle separation > 180 deg)" if ss.TDS.busted
+                   else "TDS did not converge")
             raise SimulationError(
                 f"{self._where()}: {why} at t={self.t:.4f}"
                 + (f" (fault bus {self._active_fault})" if self._active_fault else "")
             )
+        self._check_network()
+
+    def _check_network(self) -> None:
+        """Refuse a spurious zero-voltage network solution: at the ends of series capacitors next
+        to a fault ANDES's Newton solve can land on buses at 0 pu (power balance holds at zero
+        voltage whatever the current; the current balance is off by pu there), during the fault
+        and after clearing, leaving a bolted fault that is not there
+        (reports/grid/andes_nonconvergence.md). A bus below ``ZERO_V`` other than a faulted one
+        is such a solution."""
+        ss = self.ss
+        v = np.asarray(ss.dae.y[ss.Bus.v.a], float)
+        low = set(np.flatnonzero(v < ZERO_V).tolist())
+        if not low:
+            return
+        F = ss.Fault
+        on = {ss.Bus.idx2uid(F.bus.v[u]) for u in range(F.n)
+              if F.tf.v[u] <= self.t < F.tc.v[u]}
+        bad = sorted(low - on)
+        if bad:
+            buses = [ss.Bus.idx.v[u] for u in bad]
+            raise SimulationError(
+                f"{self._where()}: spurious zero-voltage network solution at buses {buses[:8]} "
+                f"at t={self.t:.4f} (ANDES numerical failure; series-capacitor ends)"
+                + (f" (fault bus {self._active_fault})" if self._active_fault else ""))
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         """(x, y) at the current time: the last *converged* solution.

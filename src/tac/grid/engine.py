@@ -92,8 +92,10 @@ class BatchResult:
     ok: np.ndarray  # [K]
     reasons: list[str]
     y01: np.ndarray  # [n_tl] MW
-    y02: np.ndarray  # [n_g] Hz, gen-bus frequency minus reference-bus frequency at clearing
+    y02: np.ndarray  # [n_g] Hz, PMU frequency deviations after clearing (tac.grid.features)
     t_grid: np.ndarray | None = None  # [T] uniform grid of E traces
     E: np.ndarray | None = None  # [K, T]
     wall_s: float = 0.0
     info: dict = field(default_factory=dict)
+    # the bus angles y02 was read from: (t [n], gen buses [n, n_g], reference bus [n]), rad
+    angles: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from tac.errors import ArtifactError
+from tac.grid.features import FEATURES, LEGACY_FEATURES, check_features
 
 from .data import all_combos
 from .features import Scaler, TargetScaler
@@ -44,6 +45,7 @@ class TAModel:
     feature_names: list[str]
     info: dict[str, Any] = field(default_factory=dict)  # config, split, metrics, history, versions
     model_id: str = ""
+    features: str = FEATURES.tag  # the y0 definition of its training data (tac.grid.features)
 
     @property
     def n_c(self) -> int:
@@ -82,6 +84,7 @@ class TAModel:
             "case_hash": self.case_hash,
             "dc_ids": list(self.dc_ids),
             "feature_names": list(self.feature_names),
+            "features": self.features,
             "structure": self.net.structure(),
             "scaler": self.scaler.to_dict(),
             "target": self.target.to_dict(),
@@ -124,10 +127,12 @@ def load_model(
     n_features: int | None = None,
     feature_names: list[str] | None = None,
     device: str = "cpu",
+    features: str | None = FEATURES.tag,
 ) -> TAModel:
     """Load a model folder (or its model.json); refuse it if it does not match what is given.
 
-    case_hash, dc_ids (order matters), n_features and feature_names are checked when given.
+    case_hash, dc_ids (order matters), n_features and feature_names are checked when given;
+    ``features``: the y0 definition the caller forms (this build's by default; None: any).
     """
     path = Path(path)
     folder = path.parent if path.name == "model.json" else path
@@ -144,6 +149,9 @@ def load_model(
         raise ArtifactError(
             f"{mj}: format_version {d.get('format_version')}, this TAC reads {FORMAT_VERSION}"
         )
+    tag = d.get("features", LEGACY_FEATURES)
+    if features is not None:
+        check_features(tag, f"model {folder}", features)
     if case_hash is not None and d["case_hash"] != case_hash:
         raise ArtifactError(
             f"{mj}: model was trained for case {d['case_id']!r} hash {d['case_hash']!r}, "
@@ -181,4 +189,5 @@ def load_model(
         feature_names=list(d["feature_names"]),
         info=d.get("info", {}),
         model_id=d.get("model_id", ""),
+        features=tag,
     )

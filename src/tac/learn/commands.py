@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from tac.errors import ConfigError
+from tac.grid.features import check_features
 
 from .artifact import load_model, save_model
 from .data import EventTable
@@ -65,6 +66,7 @@ def cmd_train(a: argparse.Namespace) -> int:
         torch.set_num_threads(a.threads)
     t0 = time.perf_counter()
     table = EventTable.from_dataset(a.data)
+    check_features(table.meta.features, f"data set {a.data}")  # a model must be usable online
     split = make_split(table, a.split, a.seed)
     print(split.describe(table))
     train = table.subset(split.train)
@@ -155,6 +157,7 @@ def cmd_evaluate(a: argparse.Namespace) -> int:
     table = EventTable.from_dataset(a.data)
     model = load_model(
         a.model,
+        features=table.meta.features,  # the model's y0 must be the data's
         case_hash=table.meta.case_hash,
         dc_ids=table.meta.dc_ids,
         feature_names=table.feature_names,

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from tac.data.dataset import Dataset, DatasetMeta, Event
+from tac.grid.features import FEATURES
 
 from .data import all_combos
 
@@ -95,6 +96,7 @@ class SyntheticSystem:
             gen_buses=list(range(1, self.n_g + 1)),
             reference_bus=1,
             engine="synthetic",
+            features=FEATURES.tag,  # stands in for the current definition
             t_fault=2.0,
             t_clear=2.05,
             t_switch=2.55,

@@ -178,6 +178,7 @@ def as_model(
         dc_ids=list(meta.dc_ids),
         feature_names=list(meta.feature_names),
         info=info or {},
+        features=meta.features,
     )
 
 

@@ -1,9 +1,11 @@
-"""Forming y0 online, as the data set defines it (tac.data.dataset.DatasetMeta):
+"""Forming y0 online, as the data set defines it (tac.data.dataset.DatasetMeta, and
+tac.grid.features for y02):
 
 * y01 = pre-fault steady-state active-power flows on the monitored tie-lines (MW), averaged over a
   window of frames that ends when the fault is applied;
-* y02 = frequency deviation (Hz) of each generator bus with respect to the reference bus in the
-  first frame at or after fault clearing (the protection signal, t0).
+* y02 = frequency deviation (Hz) of each generator bus with respect to the reference bus, the
+  mean over the frames of the feature's span after clearing (t0, the protection signal):
+  ``tac.grid.features.y02_from_reports``, the function data generation uses too.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tac.errors import ConfigError
+from tac.grid.features import FEATURES, FeatureDef, y02_from_reports
 
 
 def channel_freq(bus: int) -> str:
@@ -29,19 +32,24 @@ class CapturedY0:
     y0: np.ndarray
     t_fault: float
     t_clear: float
-    frame_time: float  # time of the frame that gave y02
-    window_frames: int
+    frame_time: float  # time of the last frame of y02's span
+    window_frames: int  # pre-fault frames averaged for y01
+    span_frames: int = 0  # complete frames averaged for y02
 
 
 class FeatureCapture:
     """Feed it frames (time, {channel: value}); ask it for y0 once the fault has cleared."""
 
     def __init__(self, tie_lines: list[str], gen_buses: list[int], reference_bus: int,
-                 window_s: float = 1.0) -> None:
+                 window_s: float = 1.0, f_nominal: float = 60.0,
+                 features: FeatureDef = FEATURES) -> None:
         self.flow_ch = [channel_flow(t) for t in tie_lines]
         self.gen_ch = [channel_freq(b) for b in gen_buses]
         self.ref_ch = channel_freq(reference_bus)
         self.window_s = window_s
+        self.f_nominal, self.features = f_nominal, features
+        self._span: list[np.ndarray] = []  # [f_gen..., f_ref] of the span's frames
+        self._span_seen = 0
         self._flows: deque[tuple[float, np.ndarray]] = deque()
         self.t_fault: float | None = None
         self.t_clear: float | None = None
@@ -70,9 +78,14 @@ class FeatureCapture:
 
     def fault_cleared(self, t: float) -> None:
         self.t_clear = t
+        self._span, self._span_seen = [], 0
+
+    def span(self) -> tuple[float, float]:
+        """(lo, hi]: the frame times y02 averages (needs the clearing instant)."""
+        return self.features.span(self.t_clear, self.f_nominal)
 
     def add_frame(self, t: float, values: dict[str, float]) -> CapturedY0 | None:
-        """Returns the captured y0 the first time a frame at/after clearing arrives."""
+        """Returns the captured y0 once the frames of y02's span have arrived (once)."""
         if self.t_fault is None:
             flows = np.array([values.get(c, np.nan) for c in self.flow_ch], float)
             if np.all(np.isfinite(flows)):
@@ -80,17 +93,23 @@ class FeatureCapture:
                 while self._flows and self._flows[0][0] < t - self.window_s:
                     self._flows.popleft()
             return None
-        if self.t_clear is None or self.result is not None or t < self.t_clear - 1e-9:
-            return None
-        if self._steady is None:
+        if self.t_clear is None or self.result is not None or self._steady is None:
             return None  # no pre-fault frames: cannot form y01
-        ref = values.get(self.ref_ch, np.nan)
-        dw = np.array([values.get(c, np.nan) - ref for c in self.gen_ch], float)
-        if not np.all(np.isfinite(dw)):
-            self._incomplete = [c for c, v in zip(self.gen_ch, dw, strict=True) if not np.isfinite(v)]
-            return None  # wait for a complete frame
+        lo, hi = self.span()
+        if lo + 1e-9 < t <= hi + 1e-9:
+            self._span_seen += 1
+            f = np.array([values.get(c, np.nan) for c in [*self.gen_ch, self.ref_ch]], float)
+            if np.all(np.isfinite(f)):
+                self._span.append(f)
+            else:
+                self._incomplete = [c for c, v in zip(self.gen_ch, f, strict=False)
+                                    if not np.isfinite(v)]
+        if t < hi - 1e-9 or not self._span:
+            return None  # the span goes on, or none of its frames was complete (no y02)
+        f = np.array(self._span)
+        dw = y02_from_reports(f[:, :-1], f[:, -1])
         self.result = CapturedY0(np.concatenate([self._steady, dw]), self.t_fault, self.t_clear,
-                                 t, self._n_window)
+                                 t, self._n_window, len(self._span))
         return self.result
 
     def why_no_y0(self) -> str:
@@ -102,13 +121,17 @@ class FeatureCapture:
         if self._steady is None:
             return (f"no pre-fault frame with every tie-line flow in the {self.window_s:g} s "
                     f"window before t={self.t_fault:.3f}s")
+        lo, hi = self.span()
         missing = getattr(self, "_incomplete", None)
-        if missing:
-            return f"no complete frame since clearing: missing {missing[:6]}"
-        return f"no frame at or after clearing (t={self.t_clear:.3f}s) arrived"
+        if missing and not self._span:
+            return (f"no complete frame in y02's span ({lo:.3f}, {hi:.3f}] s after clearing at "
+                    f"{self.t_clear:.3f} s: missing {missing[:6]}")
+        return (f"the frames of y02's span ({lo:.3f}, {hi:.3f}] s after clearing at "
+                f"{self.t_clear:.3f} s have not all arrived ({self._span_seen} so far)")
 
     def rearm(self) -> None:
         """Back to steady state after an event (next fault starts a new capture)."""
         self.t_fault = self.t_clear = None
         self.result = None
+        self._span, self._span_seen = [], 0
         self._flows.clear()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
+from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from tac.config import parse_config, read_yaml
 from tac.energy import oscillation_energy, total_action
 from tac.errors import ConfigError
 from tac.grid.fault import Fault
-from tac.grid.features import CLEAR_EPS
+from tac.grid.features import FEATURES, pmu_frequency
 from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
 
 APPLIED, CLEARED = 0, 1
@@ -82,6 +83,9 @@ class PlantRunner:
         self.q_log: list[tuple[float, str, float]] = []
         self.events: list[PlantEvent] = []
         self._truth: dict[str, PmuTruth] = {}
+        self._f0 = case.spec.f_nominal
+        self._T = FEATURES.window_s(self._f0)
+        self._angles: deque[tuple[float, np.ndarray]] = deque()
         self._update_truth()
 
     @property
@@ -108,30 +112,45 @@ class PlantRunner:
 
     # -- stepping ----------------------------------------------------------------------------
     def _update_truth(self) -> None:
+        """The true quantities now; a PMU's frequency is its estimate from the bus angle now and
+        one estimator window ago (tac.grid.features.pmu_frequency, the feature's definition)."""
         m = self.engine.measure()
+        va = np.array([m.bus_va[b] for b in self._buses], float)
+        self._angles.append((m.t, va))
+        while len(self._angles) > 2 and self._angles[1][0] <= m.t - self._T - 1e-9:
+            self._angles.popleft()
+        t_then = max(m.t - self._T, self._angles[0][0])
+        ts = [t for t, _ in self._angles]
+        va_then = np.array([np.interp(t_then, ts, [a[i] for _, a in self._angles])
+                            for i in range(len(va))])
+        freq = pmu_frequency(va, va_then, self._T, self._f0) if m.t > t_then else \
+            np.full(len(va), self._f0)
+        freq = dict(zip(self._buses, freq, strict=True))
         rocof = {}
         for b in self._buses:
-            f = m.bus_freq_hz[b]
+            f = freq[b]
             t_prev, f_prev = self._last_f.get(b, (m.t, f))
             rocof[b] = (f - f_prev) / (m.t - t_prev) if m.t > t_prev else 0.0
             self._last_f[b] = (m.t, f)
         for pid, stream in self.fleet.streams.items():
             c = stream.cfg
             flows = [m.line_p_mw.get(fl, np.nan) for fl in c.flows]
-            self._truth[pid] = PmuTruth(
-                m.bus_freq_hz[c.bus], rocof[c.bus], m.bus_vm[c.bus], m.bus_va[c.bus], flows
-            )
+            self._truth[pid] = PmuTruth(freq[c.bus], rocof[c.bus], m.bus_vm[c.bus],
+                                        m.bus_va[c.bus], flows)
 
     def step(self) -> StepOutput:
         t_next = round(self.t / self.step_s + 1) * self.step_s
-        clearing = [f for _, f in self._faults if self.t < f.t_clear <= t_next + 1e-9]
-        if clearing:
-            # the clearing instant is measured just before the breaker opens, exactly as the
-            # data set's y02 (tac.grid.engine.total_action_batch), on the same integration steps
-            t_c = clearing[0].t_clear
-            self.engine.advance_to(t_c - CLEAR_EPS)
-            self._update_truth()
-            self.fleet.step(t_c, self._truth)
+        # every PMU reporting instant inside the step is measured on the engine's state there
+        # (a report between two steps would otherwise get an interpolated estimate: 5 % off y02
+        # at 1/30 s steps and 60 fps)
+        while self.fleet.streams:
+            t_r = min(s.next_time for s in self.fleet.streams.values())
+            if t_r >= t_next - 1e-9:
+                break
+            if t_r > self.t + 1e-9:
+                self.engine.advance_to(t_r)
+                self._update_truth()
+            self.fleet.step(max(t_r, self.t), self._truth)
         self.engine.advance_to(t_next)
         self._update_truth()
         out = StepOutput(self.t)

@@ -136,6 +136,13 @@ class Stepper:
             make()
         self.fault, self.v_guess = saved
 
+    def bus_angles(self) -> torch.Tensor:
+        """The BusFreq buses' angles ``[n_bf, B]`` (rad, unwrapped against the last step's) from
+        a network solve at the current state: what a PMU sees now (the feature's input)."""
+        ref_conj = Cx(torch.cos(self.a_ref), -torch.sin(self.a_ref))
+        _, V = self.m.rhs(self.x, self.q, self.fault, self.a_ref, ref_conj, self.v_guess)
+        return self.a_ref + (V[self.m.bf_pos] * ref_conj).angle()
+
     def step(self):
         """One RK4 step; returns the observed bus voltages of the last stage (:class:`Cx`)."""
         h, x = self.h, self.x

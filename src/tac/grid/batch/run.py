@@ -6,6 +6,7 @@ part is integrated once per fault and then fanned out to the 2^n_c combinations.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -25,7 +26,12 @@ from tac.grid.batch.model import BatchModel
 from tac.grid.batch.plantdata import extract, prune_bus_freq
 from tac.grid.engine import BatchResult
 from tac.grid.fault import Fault
-from tac.grid.features import pre_fault_features
+from tac.grid.features import (
+    FEATURES,
+    pre_fault_features,
+    record_until,
+    y02_from_angles,
+)
 from tac.grid.oc import OperatingCondition, resolve_oc
 
 DEFAULT_H = 1.0 / 60.0  # see tac.grid.batch.integrate for the choice
@@ -187,15 +193,30 @@ def run_events(
         _advance(st, t_fault, h)
         st.set_fault(k)
         _advance(st, t_clear, h)
-        f_bf = _bus_freq(m, st.x)
-        y02 = ((f_bf[gen_bf] - f_bf[[ref_bf]]) * sp.f_nominal).T.cpu().numpy()  # [nf, n_g]
         st.set_fault(None)
+        # y02: the generator and reference bus angles from the breaker's opening on
+        # (tac.grid.features), read after each step until the feature's span is covered
+        t_rec = record_until(FEATURES, t_clear, sp.f_nominal, extra_reports=1)
+        ang_t, ang = [st.t], [st.bus_angles()[[*gen_bf, ref_bf]]]
+
+        def read_angles(s: Stepper) -> None:
+            if s.t <= t_rec + 1e-9:
+                ang_t.append(s.t)
+                ang.append(s.bus_angles()[[*gen_bf, ref_bf]])
+
         E_prev = _energy(st.x, m, H, w_s)
         S = torch.zeros(nf, dtype=dt, device=dev)
         tr_t, tr_E, tr_w = [st.t], [E_prev], [_omega(m, st.x)]
         keep = keep_traces or keep_speeds
         S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s,
-                             rec=(tr_t, tr_E, tr_w) if keep else None)
+                             rec=(tr_t, tr_E, tr_w) if keep else None, on_step=read_angles)
+        ang_t = np.array(ang_t)
+        ang = torch.stack(ang).cpu().numpy()  # [n_t, n_g + 1, nf]
+        y02 = np.full((nf, len(gen_bf)), np.nan)
+        for i in range(nf):  # NaN when switching comes before the span's end (no y02)
+            with contextlib.suppress(ValueError):
+                y02[i] = y02_from_angles(FEATURES, t_clear, sp.f_nominal, ang_t,
+                                         ang[:, :-1, i], ang[:, -1, i])
         pre_bad = st.bad.clone()
         # --- stage 2: fan out to the combinations ---
         B = nf * K
@@ -237,6 +258,7 @@ def run_events(
         res = BatchResult(
             combos=combos, S=np.where(ok, S2[i], np.nan), ok=ok, reasons=reasons,
             y01=plant.y01.copy(), y02=y02[i], wall_s=wall / nf,
+            angles=(ang_t, ang[:, :-1, i], ang[:, -1, i]),
             info={"oc": plant.oc.to_dict(), "fault": f.to_dict(), "engine": "batch",
                   "h": h, "device": str(dev), "jit": st2.jit, **plant.andes.oc_report()},
         )
@@ -286,11 +308,13 @@ def _energy(x, m, H, w_s):
 
 
 def _advance(st: Stepper, t1: float, h: float, S=None, E_prev=None, H=None, w_s=None, rec=None,
-             progress=None):
+             progress=None, on_step=None):
     n, hh = _segments(st.t, t1, h)
     st.h = hh
     for i in range(n):
         st.step()
+        if on_step is not None:
+            on_step(st)
         if S is not None:
             E = _energy(st.x, st.m, H, w_s)
             S = S + 0.5 * hh * (E + E_prev)
