@@ -1,6 +1,6 @@
 import pickle, numpy as np, sys
 BUS = int(sys.argv[1]) if len(sys.argv) > 1 else 13
-o = pickle.load(open(f"/tmp/kindb/cmp_{BUS}.pkl", "rb"))
+o = pickle.load(open(f"cmp_{BUS}.pkl", "rb"))
 addr = o["addr"]; bidx = o["bus_idx"]; gb = o["gen_bus"]; ib = o["ibr_bus"]
 def av(run, name, t):
     r = o[run]; i = int(np.argmin(np.abs(r["t"] - t)))

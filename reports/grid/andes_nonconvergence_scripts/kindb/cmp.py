@@ -104,5 +104,5 @@ out["gen_bus"] = [int(pd.bus_idx[u]) for u in pd.dev["GENROU"].link["bus"]]
 out["ibr_bus"] = [int(pd.bus_idx[u]) for u in pd.dev["REGCA1"].link["bus"]]
 out["ree_reg"] = pd.dev["REECA1"].link["reg"].tolist()
 out["exc_syn"] = {ex: pd.dev[ex].link["syn"].tolist() for ex in ("ESST3A", "EXST1", "ESDC2A") if ex in pd.dev}
-pickle.dump(out, open(f"/tmp/kindb/cmp_{BUS}.pkl", "wb"))
+pickle.dump(out, open(f"cmp_{BUS}.pkl", "wb"))
 print("done", time.time() - t0)

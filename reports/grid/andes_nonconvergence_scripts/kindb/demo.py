@@ -90,4 +90,4 @@ for t in (2.0833, 2.1, 2.15):
         fb = np.array([at(tt, [r[3][bf_bus.index(b)] for r in res[k]["rec"]], t) for b in gen_buses]) - 1
         out.append(np.abs(fb).max() * 60)
     print(f"t={t}: max |df| at gen buses (Hz): ANDES %.4f batch %.4f batch+gnd %.4f" % tuple(out))
-pickle.dump(dict(res=res, tA=tA, wA=wA, dA=dA), open("/tmp/kindb/demo.pkl", "wb"))
+pickle.dump(dict(res=res, tA=tA, wA=wA, dA=dA), open("demo.pkl", "wb"))

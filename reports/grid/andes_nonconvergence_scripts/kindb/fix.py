@@ -100,4 +100,4 @@ tA, xA, yA = A1
 for t in (2.0501, 2.0818, 2.3):
     i = int(np.argmin(np.abs(tA - t)))
     print(f"ANDES+fullrestore t={tA[i]:.4f}: v13 {yA[i, ss.Bus.v.a[ss.Bus.idx2uid(13)]]:.4f} v20 {yA[i, ss.Bus.v.a[ss.Bus.idx2uid(20)]]:.4f} v23 {yA[i, ss.Bus.v.a[ss.Bus.idx2uid(23)]]:.4f} v25 {yA[i, ss.Bus.v.a[ss.Bus.idx2uid(25)]]:.4f}")
-np.savez("/tmp/kindb/fix.npz", tA0=A0[0], wA0=A0[1][:, ss.GENROU.omega.a], tA1=A1[0], wA1=A1[1][:, ss.GENROU.omega.a])
+np.savez("fix.npz", tA0=A0[0], wA0=A0[1][:, ss.GENROU.omega.a], tA1=A1[0], wA1=A1[1][:, ss.GENROU.omega.a])

@@ -2,7 +2,7 @@ import pickle, numpy as np
 from tac.grid.case import load_case
 from tac.grid.factory import sample_oc
 from tac.grid.batch.run import BatchPlant
-o = pickle.load(open("/tmp/kindb/cmp_13.pkl", "rb"))
+o = pickle.load(open("cmp_13.pkl", "rb"))
 case = load_case("wecc179"); oc = sample_oc(case, 9138)
 plant = BatchPlant.build(case, oc); m = plant.model; pd = m.pd; ss = plant.andes.ss
 addr = o["addr"]; bidx = pd.bus_idx

@@ -7,7 +7,7 @@ from tac.grid.oc import resolve_oc
 from tac.grid.andes_engine import AndesEngine
 from tac.grid.fault import Fault
 case = load_case("wecc179")
-rows = [json.loads(l) for l in open("/work/main/reports/grid/andes_nonconvergence_scripts/share2.jsonl")]
+rows = [json.loads(l) for l in open("reports/grid/andes_nonconvergence_scripts/share2.jsonl")]
 def kind(r):
     if r["ok"]: return "ok"
     return "B" if "stability" in (r["reason"] + " ".join(map(str, r.get("andes", [])))).lower() or (r["t_stop"] > 2.06) else "A"
@@ -15,7 +15,7 @@ ev = [(r["oc"], r["fault"], kind(r)) for r in rows if r["fault"] in (13, 85, 138
 sel = [e for e in ev if e[2] == "B"] + [e for e in ev if e[2] == "ok"][:10]
 by_oc = {}
 for e in sel: by_oc.setdefault(e[0], []).append(e)
-out = open("/tmp/kindb/screen.jsonl", "w")
+out = open("screen.jsonl", "w")
 for ocn, es in by_oc.items():
     eng = AndesEngine(case, resolve_oc(case, ocn)); ss = eng.ss
     va = np.asarray(ss.Bus.v.a); bus = [int(b) for b in ss.Bus.idx.v]
