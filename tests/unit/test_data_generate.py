@@ -24,6 +24,7 @@ def test_generate_resume_and_failures(tmp_path):
     ev = ds.read_event("OC2__f8")
     assert ev.ok.all() and np.all(ev.S > 0) and ev.combos.shape == (8, 3)
     assert ev.oc["name"] == "OC2" and "thermal_scale" in ev.oc
+    assert ds.meta.features == "pmu-window/1" and ev.extra["y02_angles"].shape[1] == 5
     (f,) = ds.failures()
     assert f["event_id"] == "bad__f8" and "infeasible" in f["reason"]
     s2 = generate(case, out, ocs, [8], t_end=4.0, progress=False)

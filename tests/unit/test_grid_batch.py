@@ -100,6 +100,12 @@ def test_generate_with_the_batch_engine_writes_a_standard_dataset(tmp_path):
     assert ds.meta.engine == "batch"
     ev = ds.read_event("OC2__f8")
     assert ev.S.shape == (8,) and np.isfinite(ev.S).all() and ev.y02.shape == (4,)
+    from tac.grid.features import FEATURES, y02_from_angles
+
+    assert ds.meta.features == FEATURES.tag
+    a = ev.extra["y02_angles"]  # what y02 was read from: it can be read again
+    np.testing.assert_allclose(y02_from_angles(FEATURES, 2.05, 60.0, ev.extra["y02_t"], a[:, :-1],
+                                               a[:, -1]), ev.y02, rtol=1e-12)
 
 
 @pytest.mark.slow

@@ -242,6 +242,9 @@ def _success(task: Task, res, wall_s: float) -> dict:
     extra = {}
     if task.keep_traces and res.E is not None:
         extra = {"t_grid": res.t_grid, "E": res.E}
+    if res.angles is not None:  # what y02 was read from: its span can be re-read (jitter, noise)
+        t, a_gen, a_ref = res.angles
+        extra.update(y02_t=np.asarray(t), y02_angles=np.column_stack([a_gen, a_ref]))
     ev = Event(
         event_id=task.event_id,
         oc={**task.oc, **{k: v for k, v in res.info.items() if k not in ("oc", "fault")}},

@@ -472,8 +472,9 @@ class AndesEngine(Engine):
         ss.TDS.config.tf = target
         ok = ss.TDS.run(no_summary=True)
         if ss.TDS.busted or not ok or self.t < target - 1e-6:
-            # (ANDES sets its exit code when busted: the flag alone tells the two apart)
-            why = ("loss of synchronism (rotor angle separation > 180 deg)" if ss.TDS.busted
+            # ANDES says which in its error message (its exit code is set either way)
+            why = ("loss of synchronism (rotor angle separation > 180 deg)"
+                   if "stability criteria" in str(getattr(ss.TDS, "err_msg", ""))
                    else "TDS did not converge")
             raise SimulationError(
                 f"{self._where()}: {why} at t={self.t:.4f}"

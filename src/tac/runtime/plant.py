@@ -25,7 +25,7 @@ from tac.config import parse_config, read_yaml
 from tac.energy import oscillation_energy, total_action
 from tac.errors import ConfigError
 from tac.grid.fault import Fault
-from tac.grid.features import FEATURES, pmu_frequency
+from tac.grid.features import FEATURES, pmu_frequency, record_until
 from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
 
 APPLIED, CLEARED = 0, 1
@@ -86,6 +86,7 @@ class PlantRunner:
         self._f0 = case.spec.f_nominal
         self._T = FEATURES.window_s(self._f0)
         self._angles: deque[tuple[float, np.ndarray]] = deque()
+        self._spans: list[tuple[float, float]] = []  # (t_clear, end of y02's span) per fault
         self._update_truth()
 
     @property
@@ -98,6 +99,9 @@ class PlantRunner:
         if self._faults:
             raise ConfigError(f"a fault (bus {self._faults[0][1].bus}) is already scheduled or on")
         self.engine.schedule_fault(fault)  # exact times: the engine lands on its switch times
+        t_c = fault.resolved(self.case).t_clear
+        self._spans = [sp for sp in self._spans if sp[1] > self.t] + [
+            (t_c, record_until(FEATURES, t_c, self._f0, extra_reports=1))]
         eid = next(self._ids)
         self._faults.append((eid, fault))
         return eid
@@ -140,12 +144,12 @@ class PlantRunner:
 
     def step(self) -> StepOutput:
         t_next = round(self.t / self.step_s + 1) * self.step_s
-        # every PMU reporting instant inside the step is measured on the engine's state there
-        # (a report between two steps would otherwise get an interpolated estimate: 5 % off y02
-        # at 1/30 s steps and 60 fps)
+        # in the features' span after a clearing, every PMU reporting instant inside the step is
+        # measured on the engine's state there (a report between two steps would otherwise get
+        # the interpolated estimate: 5 % off y02 at 1/30 s steps and 60 fps)
         while self.fleet.streams:
             t_r = min(s.next_time for s in self.fleet.streams.values())
-            if t_r >= t_next - 1e-9:
+            if t_r >= t_next - 1e-9 or not any(lo < t_r <= hi for lo, hi in self._spans):
                 break
             if t_r > self.t + 1e-9:
                 self.engine.advance_to(t_r)
