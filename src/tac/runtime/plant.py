@@ -124,9 +124,9 @@ class PlantRunner:
         while len(self._angles) > 2 and self._angles[1][0] <= m.t - self._T - 1e-9:
             self._angles.popleft()
         t_then = max(m.t - self._T, self._angles[0][0])
-        ts = [t for t, _ in self._angles]
-        va_then = np.array([np.interp(t_then, ts, [a[i] for _, a in self._angles])
-                            for i in range(len(va))])
+        (t0, a0), (t1, a1) = self._angles[0], self._angles[min(1, len(self._angles) - 1)]
+        w = (t_then - t0) / (t1 - t0) if t1 > t0 else 0.0  # t_then lies in [t0, t1]
+        va_then = a0 + w * (a1 - a0)
         freq = pmu_frequency(va, va_then, self._T, self._f0) if m.t > t_then else \
             np.full(len(va), self._f0)
         freq = dict(zip(self._buses, freq, strict=True))

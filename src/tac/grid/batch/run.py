@@ -295,12 +295,6 @@ def _omega(m: BatchModel, x):
     return x[m.pos_of[("GENROU", "omega")]]  # [ng, B]
 
 
-def _bus_freq(m: BatchModel, x):
-    b = m.p["BusFreq"]
-    Ly, Wx = m.get(x, "BusFreq", "L_y"), m.get(x, "BusFreq", "WO_x")
-    return 1 + b.iwn * (Ly - Wx) / b.Tw  # [n_bf, B]
-
-
 def _energy(x, m, H, w_s):
     w = _omega(m, x)
     coi = (w * H).sum(0, keepdim=True) / H.sum()
