@@ -38,6 +38,16 @@ def _frames_for(y0, tie, gens, ref):
     return names, pre, post
 
 
+def _frame(names, values, t: float):
+    """A supervisor frame: every channel measured on time (quality OK), stamped t."""
+    from tac_msgs.msg import PmuFrame
+    from tac_ros.convert import to_stamp
+
+    m = PmuFrame(channel_names=names, values=values, quality=[PmuFrame.QUALITY_OK] * len(names))
+    m.header.stamp = to_stamp(t)
+    return m
+
+
 def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -49,7 +59,6 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     from tac.runtime.auth import ephemeral_keypair
     from tac_msgs.msg import DcStatus, FaultEvent, PmuFrame
     from tac_ros import qos, topics
-    from tac_ros.convert import to_stamp
 
     root = repo_root()
     case = load_case(case_name)
@@ -98,9 +107,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             names, pre, post = _frames_for(y0, tie, gens, case.reference_bus)
             t = time.time()  # the coordinator runs on wall time: stamps are wall time
             for _ in range(5):
-                m = PmuFrame(channel_names=names, values=pre)
-                m.header.stamp = to_stamp(t)
-                frames.publish(m)
+                frames.publish(_frame(names, pre, t))
                 t += 1 / 60
                 ex.spin_once(timeout_sec=0.0)
             spin_until(lambda: False, 0.02)
@@ -113,12 +120,9 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             # the frames of y02's span after clearing (tac.grid.features); timed from the last
             stamps = FEATURES.report_times(t + 0.05, case.spec.f_nominal)
             for ts in stamps[:-1]:
-                m = PmuFrame(channel_names=names, values=post)
-                m.header.stamp = to_stamp(float(ts))
-                frames.publish(m)
+                frames.publish(_frame(names, post, float(ts)))
             spin_until(lambda: False, 0.01)
-            m = PmuFrame(channel_names=names, values=post)
-            m.header.stamp = to_stamp(float(stamps[-1]))
+            m = _frame(names, post, float(stamps[-1]))
             t0 = time.perf_counter()
             frames.publish(m)
             ok = spin_until(lambda w=want: all(got[d][0] == w for d in model.dc_ids), 5.0)
@@ -127,6 +131,9 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     a = np.asarray(lat)
+    if not len(a):
+        raise ArtifactError(f"bench graph: none of the {events} events reached every agent "
+                            "(the coordinator decided nothing: see its /diagnostics)")
     return {"events": events, "completed": len(a), "p50_ms": float(np.percentile(a, 50)),
             "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max()),
             "n_dc": len(model.dc_ids)}

@@ -266,7 +266,8 @@ class CoordinatorNode(Node):
         self.capture.rearm()
         self.get_logger().info(  # after sending: logging is off the critical path
             f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
-            f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms")
+            f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms "
+            f"({d.cpu_ms:.2f} ms CPU)")
 
     def _command(self, dc: str, decision_id: int, q: float, stamp) -> None:
         cmd = SwitchCommand(decision_id=decision_id, dc_id=dc, q=float(q))

@@ -45,6 +45,23 @@ def test_capture_averages_prefault_window_and_the_span_after_clearing():
     assert cap.add_frame(2.3, _frame(2.3, 5.0, 60.1, 59.95)) is None  # only once
 
 
+def test_capture_on_wall_time_stamps_takes_the_span_that_ends_on_a_report():
+    """PMUs on GPS time stamp ~1.8e9 s: a report at the span's end is the trigger although the
+    float64 sum of clearing time and span is off by rounding there (seen: no decision)."""
+    from tac.grid.features import FEATURES
+
+    t0 = 1797335958.508
+    cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
+    for k in range(5):
+        cap.add_frame(t0 - 0.1 + k / 60, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})
+    cap.fault_applied(t0)
+    cap.fault_cleared(t0 + 0.05)
+    stamps = FEATURES.report_times(t0 + 0.05, 60.0)
+    got = [cap.add_frame(float(t), {"p[6-7]": 1.0, "f[10]": 60.2, "f[14]": 60.0}) for t in stamps]
+    assert all(g is None for g in got[:-1]) and got[-1] is not None
+    assert got[-1].span_frames == len(stamps) == 6 and got[-1].y0[1] == pytest.approx(0.2)
+
+
 def test_capture_leaves_incomplete_frames_out_and_says_why_when_none_is_complete():
     cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
     cap.add_frame(1.0, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})

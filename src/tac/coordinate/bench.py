@@ -47,13 +47,21 @@ def time_decisions(
     warmup: int = 20,
     in_service=None,
     budget_s: float = 60.0,
+    idle_s: float = 0.0,
 ) -> dict[str, float]:
-    """Wall time of `repeats` decisions (cycling through y0s); p50/p99/mean in ms."""
+    """Wall time of `repeats` decisions (cycling through y0s); p50/p99/mean in ms.
+
+    idle_s: sleep that long before each timed decision, as a live coordinator idles between
+    frames: on this kind of machine the first decision after any sleep (even 0.5 ms) costs
+    ~3x a back-to-back one in CPU time, not in waiting (caches and predictors cold on wake-up).
+    """
     for i in range(min(warmup, repeats)):
         coord.decide(y0s[i % len(y0s)], in_service, method)
     ts = []
     t_end = time.perf_counter() + budget_s
     for i in range(repeats):
+        if idle_s > 0:
+            time.sleep(idle_s)
         t0 = time.perf_counter()
         d = coord.decide(y0s[i % len(y0s)], in_service, method)
         ts.append(time.perf_counter() - t0)

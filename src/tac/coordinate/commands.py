@@ -14,6 +14,8 @@ from tac.learn.artifact import load_model
 from .bench import random_y0, synthetic_like, time_decisions
 from .decide import Coordinator
 
+IDLE_S = 1 / 60  #: a live coordinator idles between PMU frames (one 60 fps report)
+
 
 def _line(tag: str, r: dict) -> str:
     return (
@@ -36,6 +38,9 @@ def cmd_bench_decide(a: argparse.Namespace) -> int:
     r = time_decisions(coord, y0s, a.repeats)
     results[f"model_nc{model.n_c}"] = r
     print(_line(f"model n_c={model.n_c} ({2**model.n_c} combos)", r))
+    r = time_decisions(coord, y0s, min(a.repeats, 300), idle_s=IDLE_S)
+    results[f"model_nc{model.n_c}_after_idle"] = r
+    print(_line(f"  each after {IDLE_S * 1e3:.1f} ms idle (live)", r))
     mask = np.ones(model.n_c, bool)
     mask[0] = False
     r = time_decisions(coord, y0s, a.repeats, in_service=mask)

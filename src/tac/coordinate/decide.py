@@ -61,11 +61,12 @@ class Decision:
     S_hat_all: np.ndarray | None  # [2^n_c] estimate per combination (code k: bit l = DC l); NaN =
     # excluded (an out-of-service DC on); None when the method did not evaluate all of them
     excluded: list[str]  # out-of-service DC ids
-    inference_ms: float
+    inference_ms: float  # wall time of the decision
     method: str
     evaluations: int
     model_id: str = ""
     extra: dict = field(default_factory=dict)
+    cpu_ms: float = float("nan")  # the deciding thread's CPU time (wall - cpu: preempted)
 
     @property
     def code(self) -> int:
@@ -319,19 +320,23 @@ class Coordinator:
 
     # -- the decision ------------------------------------------------------------------------
     def decide(self, y0, in_service=None, method: str | None = None) -> Decision:
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         method = method or self.method
         if method not in METHODS:
             raise ConfigError(f"coordinator method {method!r}: use one of {METHODS}")
         mask = self._all_in if in_service is None else self._mask(in_service)
         method = self._auto(method)
+        d = None
         if self.fast is not None:
             with self._lock:  # the numpy path works in buffers of this coordinator
                 d = self._decide_fast(y0, mask, method, t0)
-            if d is not None:
-                return d
-            self.near_ties += 1
-        return self._decide_torch(y0, mask, method, t0)
+            if d is None:
+                self.near_ties += 1
+        if d is None:
+            d = self._decide_torch(y0, mask, method, t0)
+        d.cpu_ms = (time.thread_time() - c0) * 1e3
+        return d
 
     def _decide_fast(self, y0, mask: np.ndarray, method: str, t0: float) -> Decision | None:
         """The numpy path; None where the torch path must decide (a near-tie, non-finite)."""

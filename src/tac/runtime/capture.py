@@ -18,6 +18,9 @@ import numpy as np
 from tac.errors import ConfigError
 from tac.grid.features import FEATURES, FeatureDef, y02_from_reports
 
+STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps are in us, and a
+# wall-time stamp, ~1.8e9 s, carries float64 rounding of ~2e-7 s)
+
 
 def channel_freq(bus: int) -> str:
     return f"f[{bus}]"
@@ -78,6 +81,7 @@ class FeatureCapture:
 
     def fault_cleared(self, t: float) -> None:
         self.t_clear = t
+        self._ready = self.features.ready_time(t, self.f_nominal)  # the span's last report
         self._span, self._span_seen = [], 0
 
     def span(self) -> tuple[float, float]:
@@ -96,7 +100,7 @@ class FeatureCapture:
         if self.t_clear is None or self.result is not None or self._steady is None:
             return None  # no pre-fault frames: cannot form y01
         lo, hi = self.span()
-        if lo + 1e-9 < t <= hi + 1e-9:
+        if lo + STAMP_TOL < t <= hi + STAMP_TOL:
             self._span_seen += 1
             f = np.array([values.get(c, np.nan) for c in [*self.gen_ch, self.ref_ch]], float)
             if np.all(np.isfinite(f)):
@@ -104,7 +108,7 @@ class FeatureCapture:
             else:
                 self._incomplete = [c for c, v in zip(self.gen_ch, f, strict=False)
                                     if not np.isfinite(v)]
-        if t < hi - 1e-9 or not self._span:
+        if t < self._ready - STAMP_TOL or not self._span:
             return None  # the span goes on, or none of its frames was complete (no y02)
         f = np.array(self._span)
         dw = y02_from_reports(f[:, :-1], f[:, -1])
