@@ -8,15 +8,15 @@ set -euo pipefail
 D=data/wecc179
 M=models/wecc179
 R=reports/learn/wecc179
-ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 --threads 2 --quiet"
+ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 --augment pmu --threads 2 --quiet"
 
 # 0. the dataset (about 20 minutes here on both cores; resumable)
 tac data generate --case wecc179 --out $D --engine batch
-# 1. model selection: 3-fold CV grouped by OC on the training OCs (OC6, OC10 held out); the
-#    config with the best CV Spearman (w64, enc 128x2, 600 epochs: 0.9825) is the one used below
-tac train --data $D --out runs/wecc179-cv --split "ocs:OC6,OC10" --arch structured --width 32 64 \
-  --enc-hidden 64x2 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 \
-  --folds 3 --group-by oc --threads 1 --quiet
+# 1. model selection: 3-fold CV grouped by OC on the training OCs (OC6, OC10 held out), with and
+#    without training on the PMU model's y0 (tac.learn.augment); the chosen config is the one below
+tac train --data $D --out runs/wecc179-cv --split "ocs:OC6,OC10" --arch structured --width 64 \
+  --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 \
+  --augment none pmu --folds 3 --group-by oc --val-pmu --threads 1 --quiet | tee $R/cv.txt
 # 2. that config as a 5-seed ensemble on the held-out-OC split, then on every event (shipped)
 rm -rf $M/eval/ocs-OC6-OC10/structured-ens5.new $M/default.new
 tac train --data $D --out $M/eval/ocs-OC6-OC10/structured-ens5.new --split "ocs:OC6,OC10" $ST --folds 1 --ensemble 5

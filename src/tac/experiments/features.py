@@ -25,28 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from tac.errors import ConfigError, SimulationError
+from tac.grid.features import PmuNoise
 
 SOURCES = ("batch", "andes", "pmu")
-
-
-@dataclass
-class PmuNoise:
-    """The PMU model's impairments for y0 (defaults: config/pmu/impaired.yaml)."""
-
-    frequency_hz: float = 0.0005
-    flow_mw: float = 0.5
-    jitter_reports: int = 1
-    prefault_reports: int = 60  # reports averaged for y01 (1 s at 60 fps)
-    seed: int = 0
-
-    @classmethod
-    def from_pmu_config(cls, path: str | Path, **kw) -> PmuNoise:
-        from tac.config import read_yaml
-
-        data = read_yaml(path, "PMU config") or {}
-        noise = (data.get("defaults") or {}).get("noise") or {}
-        return cls(frequency_hz=float(noise.get("frequency", 0.0)),
-                   flow_mw=float(noise.get("p", 0.0)), **kw)
 
 
 @dataclass
@@ -91,15 +72,9 @@ def andes_y0(case, eng, fault) -> np.ndarray:
 
 def pmu_y0(case, res, fault, noise: PmuNoise, rng: np.random.Generator) -> tuple[np.ndarray, int]:
     """y0 through the PMU model from a batch result's angles; returns (y0, span shift)."""
-    from tac.grid.features import FEATURES, reports_from_angles, y02_from_reports
+    from tac.grid.features import FEATURES
 
-    shift = int(rng.integers(-noise.jitter_reports, noise.jitter_reports + 1))
-    f = reports_from_angles(FEATURES, fault.t_clear, case.spec.f_nominal, *res.angles,
-                            shift_reports=shift)
-    f = f + rng.normal(0.0, noise.frequency_hz, f.shape)
-    y01 = res.y01 + rng.normal(0.0, noise.flow_mw / np.sqrt(noise.prefault_reports),
-                               res.y01.shape)
-    return np.concatenate([y01, y02_from_reports(f[:, :-1], f[:, -1])]), shift
+    return noise.y0(FEATURES, fault.t_clear, case.spec.f_nominal, res.y01, res.angles, rng)
 
 
 def _score(model, S: np.ndarray, ok: np.ndarray, y0: np.ndarray) -> tuple[int, float, float]:

@@ -183,3 +183,52 @@ def y02_of_engine(case, eng: Engine, fd: FeatureDef = FEATURES) -> np.ndarray:
     t_c = eng.t
     t, a_gen, a_ref = record_angles(case, eng, fd, extra_reports=0)
     return y02_from_angles(fd, t_c, case.spec.f_nominal, t, a_gen, a_ref)
+
+
+@dataclass
+class PmuNoise:
+    """The PMU model of y0 (defaults: config/pmu/impaired.yaml's noise): Gaussian noise on every
+    frequency report and on every pre-fault flow report (y01 averages ``prefault_reports``), and
+    the span seen up to ``jitter_reports`` reports early or late (a clearing instant on the
+    wrong report). `tac validate features` scores decisions on it; `tac train --augment pmu`
+    trains on draws of it."""
+
+    frequency_hz: float = 0.0005
+    flow_mw: float = 0.5
+    jitter_reports: int = 1
+    prefault_reports: int = 60  # reports averaged for y01 (1 s at 60 fps)
+    seed: int = 0
+
+    @classmethod
+    def from_pmu_config(cls, path, **kw) -> PmuNoise:
+        from tac.config import read_yaml
+
+        data = read_yaml(path, "PMU config") or {}
+        noise = (data.get("defaults") or {}).get("noise") or {}
+        return cls(frequency_hz=float(noise.get("frequency", 0.0)),
+                   flow_mw=float(noise.get("p", 0.0)), **kw)
+
+    @property
+    def shifts(self) -> np.ndarray:
+        return np.arange(-self.jitter_reports, self.jitter_reports + 1)
+
+    def draw(self, y01, reports, rng: np.random.Generator) -> np.ndarray:
+        """y0 = [y01, y02] from clean pre-fault flows ``y01`` [..., n_tl] and clean span reports
+        ``reports`` [..., n_reports, n_g + 1] (generators, then the reference bus; Hz), each
+        report and flow with its noise drawn (leading axes: events, vectorised)."""
+        y01 = np.asarray(y01, float)
+        f = np.asarray(reports, float)
+        f = f + rng.normal(0.0, self.frequency_hz, f.shape)
+        n01 = rng.normal(0.0, self.flow_mw / np.sqrt(self.prefault_reports), y01.shape)
+        d = f[..., :-1] - f[..., -1:]
+        if d.ndim == 2:
+            return np.concatenate([y01 + n01, y02_from_reports(f[:, :-1], f[:, -1])])
+        return np.concatenate([y01 + n01, d.mean(axis=-2)], axis=-1)  # (clean: no NaN)
+
+    def y0(self, fd: FeatureDef, t_clear: float, f_nominal: float, y01, angles,
+           rng: np.random.Generator) -> tuple[np.ndarray, int]:
+        """One draw of y0 from the angles recorded after clearing ``(t, a_gen, a_ref)``;
+        returns (y0, the span's shift in reports)."""
+        shift = int(rng.integers(-self.jitter_reports, self.jitter_reports + 1))
+        f = reports_from_angles(fd, t_clear, f_nominal, *angles, shift_reports=shift)
+        return self.draw(y01, f, rng), shift

@@ -15,6 +15,7 @@ from tac.errors import ConfigError
 from tac.grid.features import check_features
 
 from .artifact import load_model, save_model
+from .augment import pmu_view
 from .data import EventTable
 from .report import breakdown, plot_curve, plot_events, write_event_csv, write_json, write_markdown
 from .splits import make_split
@@ -41,8 +42,10 @@ def _configs(a: argparse.Namespace) -> list[TrainConfig]:
         "epochs": a.epochs,
         "batch_size": a.batch_size,
         "rank_weight": a.rank_weight,
+        "augment": a.augment,
     }
-    base = {"seed": a.seed, "act": a.act, "optimizer": a.optimizer, "weight_decay": a.weight_decay}
+    base = {"seed": a.seed, "act": a.act, "optimizer": a.optimizer, "weight_decay": a.weight_decay,
+            "augment_clean": a.augment_clean}
     out: list[TrainConfig] = []
     for arch in a.arch:
         if arch == "mlp":
@@ -86,6 +89,7 @@ def cmd_train(a: argparse.Namespace) -> int:
         not a.quiet,
         a.device,
         ensemble=a.ensemble,
+        val_pmu=a.val_pmu,
         extra_info={
             "split": split.spec,
             "dataset": str(a.data),
@@ -98,10 +102,14 @@ def cmd_train(a: argparse.Namespace) -> int:
         print("cross-validation (mean over folds, validation events):")
         for r in sorted(model.info["cv"], key=lambda r: -r["score"]):
             v = r["val"]
+            pv = r.get("val_pmu")
+            pmu = (f" | pmu y0: spearman={pv['mean_spearman']:.4f} "
+                   f"regret={100 * pv['mean_regret']:.2f}% fold-max={100 * pv['max_regret']:.2f}%"
+                   if pv else "")
             print(
                 f"  {r['score']:+.4f}  spearman={v['mean_spearman']:.4f} "
                 f"regret={100 * v['mean_regret']:.2f}% top1={100 * v['mean_top1']:.0f}% "
-                f"mape={100 * v['mean_mape']:.1f}%  {r['label']}  ({r['seconds']:.1f}s)"
+                f"mape={100 * v['mean_mape']:.1f}%{pmu}  {r['label']}  ({r['seconds']:.1f}s)"
             )
     print(f"chosen: {TrainConfig(**model.info['config']).label()}")
     if len(split.test):
@@ -114,6 +122,14 @@ def cmd_train(a: argparse.Namespace) -> int:
             f"regret median={100 * summ['median_regret']:.2f}% mean={100 * summ['mean_regret']:.2f}% "
             f"mape={100 * summ['mean_mape']:.1f}%"
         )
+        if test.angles and all(x is not None for x in test.angles):
+            _, summ, _ = evaluate_model(model, pmu_view(test, a.seed), a.fixed_set)
+            model.info["test_metrics_pmu"] = summ
+            print(
+                f"test on the PMU model's y0 (one draw; tac.learn.augment): "
+                f"spearman={summ['mean_spearman']:.4f} top1={100 * summ['mean_top1']:.1f}% "
+                f"regret mean={100 * summ['mean_regret']:.2f}% max={100 * summ['max_regret']:.2f}%"
+            )
     out = save_model(model, a.out)
     print(f"saved {out} ({model.model_id}) in {time.perf_counter() - t0:.1f}s")
     return 0
@@ -266,6 +282,18 @@ def register(cli) -> None:
         default=[1.0],
         help="weight of the listwise ranking loss (0 = MSE on log TA only)",
     )
+    p.add_argument(
+        "--augment",
+        nargs="+",
+        default=["none"],
+        choices=["none", "pmu"],
+        help="pmu: train on y0 drawn from the PMU model (noise, span +-1 report; the data set "
+        "must keep its bus angles), as `tac validate features` measures it",
+    )
+    p.add_argument("--augment-clean", type=float, default=0.25,
+                   help="with --augment pmu: share of samples kept clean")
+    p.add_argument("--val-pmu", action="store_true",
+                   help="CV also scores each fold on the PMU model's y0; the score is the mean")
     p.add_argument("--act", default="silu")
     p.add_argument("--optimizer", default="adam", choices=["adam", "sgd"])
     p.add_argument("--weight-decay", type=float, default=1e-5)

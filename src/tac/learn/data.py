@@ -32,6 +32,14 @@ class EventTable:
     faults: list[str]  # [E] fault bus (as text)
     ocs: list[str]  # [E] operating-condition name
     info: list[dict[str, Any]] = field(default_factory=list)  # [E] {"oc": ..., "fault": ...}
+    # [E] (t [n], [a_gen, a_ref] [n, n_g + 1]): the bus angles y02 was read from (data sets
+    # that keep them), None per event otherwise; for re-reading y02 (tac.learn.augment)
+    angles: list[tuple[np.ndarray, np.ndarray] | None] = field(default_factory=list)
+
+    @property
+    def t_clears(self) -> list[float]:
+        return [float(i["fault"].get("t_clear", self.meta.t_clear)) for i in self.info] \
+            if self.info else [self.meta.t_clear] * self.n_events
 
     @property
     def n_events(self) -> int:
@@ -53,6 +61,7 @@ class EventTable:
             faults=[self.faults[i] for i in idx],
             ocs=[self.ocs[i] for i in idx],
             info=[self.info[i] for i in idx] if self.info else [],
+            angles=[self.angles[i] for i in idx] if self.angles else [],
         )
 
     def combo_index(self, combo: np.ndarray) -> int:
@@ -93,4 +102,6 @@ class EventTable:
             faults=[str(ev.fault.get("bus", "")) for ev in events],
             ocs=[str(ev.oc.get("name", "")) for ev in events],
             info=[{"oc": ev.oc, "fault": ev.fault} for ev in events],
+            angles=[(ev.extra["y02_t"], ev.extra["y02_angles"]) if "y02_angles" in ev.extra
+                    else None for ev in events],
         )

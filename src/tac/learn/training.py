@@ -26,6 +26,7 @@ from tqdm import tqdm
 from tac.errors import ConfigError
 
 from .artifact import TAModel
+from .augment import make_augmenter, pmu_view
 from .data import EventTable
 from .features import Scaler, TargetScaler
 from .metrics import summarize, table_metrics
@@ -53,6 +54,8 @@ class TrainConfig(BaseModel):
     rank_tau: float = 0.25
     optimizer: Literal["adam", "sgd"] = "adam"
     seed: int = 0
+    augment: Literal["none", "pmu"] = "none"  # pmu: y0 drawn from the PMU model (tac.learn.augment)
+    augment_clean: float = 0.25  # with augment: share of samples kept clean
 
     def label(self) -> str:
         net = (
@@ -60,8 +63,10 @@ class TrainConfig(BaseModel):
             if self.arch == "mlp"
             else f"st(w{self.width},e{self.enc_hidden},c{self.combo_hidden},h{self.head_hidden})"
         )
+        aug = "" if self.augment == "none" else f" aug={self.augment}"
         return (
             f"{net} lr={self.lr:g} ep={self.epochs} bs={self.batch_size} rw={self.rank_weight:g}"
+            f"{aug}"
         ).replace(" ", "")
 
 
@@ -120,6 +125,7 @@ def train_net(
     scaler = scaler or Scaler.fit(table.y0)
     target = target or TargetScaler.fit(table.S, table.mask)
     X = torch.as_tensor(scaler.transform(table.y0), dtype=torch.float32, device=device)
+    aug = make_augmenter(cfg.augment, table, cfg.augment_clean)
     T = torch.as_tensor(np.nan_to_num(target.to_t(table.S)), dtype=torch.float32, device=device)
     M = torch.as_tensor(table.mask, device=device)
     C = torch.as_tensor(table.combos, dtype=torch.float32, device=device)
@@ -148,8 +154,11 @@ def train_net(
         perm = rng.permutation(len(X))
         tot = 0.0
         for i in range(0, len(perm), cfg.batch_size):
-            b = torch.as_tensor(perm[i : i + cfg.batch_size], device=device)
-            loss = _loss(net(X[b], C), T[b], M[b], cfg)
+            bi = perm[i : i + cfg.batch_size]
+            b = torch.as_tensor(bi, device=device)
+            xb = X[b] if aug is None else torch.as_tensor(
+                scaler.transform(aug.sample(bi, rng)), dtype=torch.float32, device=device)
+            loss = _loss(net(xb, C), T[b], M[b], cfg)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -229,12 +238,15 @@ def cross_validate(
     select: str = "combined",
     progress: bool = True,
     device: str = "cpu",
+    val_pmu: bool = False,
 ) -> tuple[TrainConfig, list[dict]]:
     """Grouped K-fold CV of every config on the training events; returns the best and all results.
 
     group_by = fault | oc | event: the validation fold holds unseen faults (or OCs, or events), so
     the selection rewards generalisation the way the held-out test measures it. If there are fewer
-    groups than folds, events are used as groups.
+    groups than folds, events are used as groups. val_pmu: each fold is also scored on one draw
+    of the PMU model's y0 (tac.learn.augment, seeded), and a config's score is the mean of its
+    clean and PMU scores (a model must decide well from what PMUs deliver).
     """
     if select not in SELECT:
         raise ConfigError(f"select {select!r}: use one of {sorted(SELECT)}")
@@ -248,7 +260,7 @@ def cross_validate(
     outer = tqdm(configs, desc="cv", disable=not progress or len(configs) == 1)
     for cfg in outer:
         t0 = time.perf_counter()
-        fold_sums = []
+        fold_sums, pmu_sums = [], []
         for fi, (tr, va) in enumerate(splits):
             sub_tr, sub_va = table.subset(tr), table.subset(va)
             net, sc, tg, _ = train_net(
@@ -258,18 +270,24 @@ def cross_validate(
                 desc=f"cv {cfg.arch} fold {fi + 1}/{len(splits)}",
                 device=device,
             )
-            _, summ, _ = evaluate_model(as_model(net, sc, tg, sub_tr), sub_va)
+            model = as_model(net, sc, tg, sub_tr)
+            _, summ, _ = evaluate_model(model, sub_va)
             fold_sums.append(summ)
+            if val_pmu:
+                _, summ, _ = evaluate_model(model, pmu_view(sub_va, seed + fi))
+                pmu_sums.append(summ)
         mean = {k: float(np.nanmean([f[k] for f in fold_sums])) for k in fold_sums[0]}
-        results.append(
-            {
-                "config": cfg.model_dump(),
-                "label": cfg.label(),
-                "val": mean,
-                "score": SELECT[select](mean),
-                "seconds": time.perf_counter() - t0,
-            }
-        )
+        row = {
+            "config": cfg.model_dump(),
+            "label": cfg.label(),
+            "val": mean,
+            "score": SELECT[select](mean),
+            "seconds": time.perf_counter() - t0,
+        }
+        if val_pmu:
+            row["val_pmu"] = {k: float(np.nanmean([f[k] for f in pmu_sums])) for k in pmu_sums[0]}
+            row["score"] = 0.5 * (row["score"] + SELECT[select](row["val_pmu"]))
+        results.append(row)
         outer.set_postfix(best=f"{max(r['score'] for r in results):.4f}")
     best = max(range(len(results)), key=lambda i: results[i]["score"])
     return configs[best], results
@@ -286,13 +304,15 @@ def fit(
     device: str = "cpu",
     extra_info: dict[str, Any] | None = None,
     ensemble: int = 1,
+    val_pmu: bool = False,
 ) -> TAModel:
     """CV over `configs` (skipped if only one), then train the chosen config on all of `table`
     (`ensemble` > 1: that many seeds of it, averaged in log-TA space)."""
     t0 = time.perf_counter()
     cv: list[dict] = []
     if len(configs) > 1 and folds > 1:
-        best, cv = cross_validate(table, configs, folds, group_by, seed, select, progress, device)
+        best, cv = cross_validate(table, configs, folds, group_by, seed, select, progress, device,
+                                  val_pmu)
     else:
         best = configs[0]
     net, sc, tg, hist = train_net(
@@ -315,6 +335,7 @@ def fit(
         "cv_folds": folds,
         "cv_group_by": group_by,
         "cv_select": select,
+        "cv_val_pmu": val_pmu,
         "loss_history": hist[:: max(1, len(hist) // 100)],
         "train_events": list(table.event_ids),
         "train_seconds": time.perf_counter() - t0,
