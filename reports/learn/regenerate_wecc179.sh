@@ -8,7 +8,7 @@ set -euo pipefail
 D=data/wecc179
 M=models/wecc179
 R=reports/learn/wecc179
-ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 --augment pmu --threads 2 --quiet"
+ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 600 --batch-size 4 --augment pmu --quiet"
 
 # 0. the dataset (about 20 minutes here on both cores; resumable)
 tac data generate --case wecc179 --out $D --engine batch
@@ -19,8 +19,8 @@ tac train --data $D --out runs/wecc179-cv --split "ocs:OC6,OC10" --arch structur
   --augment none pmu --folds 3 --group-by oc --val-pmu --threads 1 --quiet | tee $R/cv.txt
 # 2. that config as a 5-seed ensemble on the held-out-OC split, then on every event (shipped)
 rm -rf $M/eval/ocs-OC6-OC10/structured-ens5.new $M/default.new
-tac train --data $D --out $M/eval/ocs-OC6-OC10/structured-ens5.new --split "ocs:OC6,OC10" $ST --folds 1 --ensemble 5
-tac train --data $D --out $M/default.new --split none $ST --folds 1 --ensemble 5
+tac train --data $D --out $M/eval/ocs-OC6-OC10/structured-ens5.new --split "ocs:OC6,OC10" $ST --threads 1 --folds 1 --ensemble 5
+tac train --data $D --out $M/default.new --split none $ST --threads 2 --folds 1 --ensemble 5
 for m in $M/eval/ocs-OC6-OC10/structured-ens5 $M/default; do rm -rf $m && mv $m.new $m; done
 # 3. reports
 tac evaluate --model $M/eval/ocs-OC6-OC10/structured-ens5 --data $D --out $R/ocs-OC6-OC10-structured-ens5 --quiet --threads 1
