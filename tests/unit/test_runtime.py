@@ -62,6 +62,25 @@ def test_capture_on_wall_time_stamps_takes_the_span_that_ends_on_a_report():
     assert got[-1].span_frames == len(stamps) == 6 and got[-1].y0[1] == pytest.approx(0.2)
 
 
+def test_capture_counts_pre_fault_frames_that_arrive_after_the_protection_signal():
+    """The supervisor's frames lag the plant's fault event (its lag time, more under load): a
+    frame stamped before the fault that arrives after it still belongs to y01's window (seen:
+    no decision when the whole window arrived late)."""
+    cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=0.5)
+    cap.fault_applied(2.0)  # before any frame of the window
+    assert cap._steady is None
+    for k in range(30):  # 1.42 .. 2.0 s, arriving now
+        t = 1.42 + k * 0.02
+        cap.add_frame(t, {"p[6-7]": 100.0 + t, "f[10]": 60.0, "f[14]": 60.0})
+    window = [100.0 + 1.42 + k * 0.02 for k in range(30) if 1.5 <= 1.42 + k * 0.02 <= 2.0 + 1e-9]
+    cap.add_frame(2.02, {"p[6-7]": 0.0, "f[10]": 59.5, "f[14]": 59.9})  # fault on: not in y01
+    cap.fault_cleared(2.05)
+    got = [cap.add_frame(k / 60, {"p[6-7]": 5.0, "f[10]": 60.2, "f[14]": 60.0})
+           for k in range(124, 136)]
+    (y,) = [g for g in got if g is not None]
+    assert y.window_frames == len(window) and y.y0[0] == pytest.approx(np.mean(window))
+
+
 def test_capture_leaves_incomplete_frames_out_and_says_why_when_none_is_complete():
     cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
     cap.add_frame(1.0, {"p[6-7]": 1.0, "f[10]": 60.0, "f[14]": 60.0})

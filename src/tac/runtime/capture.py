@@ -71,9 +71,15 @@ class FeatureCapture:
                               f"{' ...' if len(missing) > 6 else ''}")
 
     def fault_applied(self, t: float) -> None:
-        """Freeze the steady-state flows: mean over the window before `t`."""
+        """The steady-state flows: mean over the window before `t`, from the frames stamped
+        there, also those that arrive after the protection signal (the supervisor's frames lag
+        it by its lag time, more on a loaded machine)."""
         self.t_fault, self.t_clear, self.result = t, None, None
-        rows = [v for (tt, v) in self._flows if t - self.window_s <= tt <= t]
+        self._window_mean()
+
+    def _window_mean(self) -> None:
+        t = self.t_fault
+        rows = [v for (tt, v) in self._flows if t - self.window_s <= tt <= t + STAMP_TOL]
         if not rows:
             self._steady, self._n_window = None, 0
         else:
@@ -90,12 +96,15 @@ class FeatureCapture:
 
     def add_frame(self, t: float, values: dict[str, float]) -> CapturedY0 | None:
         """Returns the captured y0 once the frames of y02's span have arrived (once)."""
-        if self.t_fault is None:
+        pre_fault = self.t_fault is None or (self.result is None and t <= self.t_fault + STAMP_TOL)
+        if pre_fault:
             flows = np.array([values.get(c, np.nan) for c in self.flow_ch], float)
             if np.all(np.isfinite(flows)):
                 self._flows.append((t, flows))
                 while self._flows and self._flows[0][0] < t - self.window_s:
                     self._flows.popleft()
+                if self.t_fault is not None:  # a frame of the window, late: the mean again
+                    self._window_mean()
             return None
         if self.t_clear is None or self.result is not None or self._steady is None:
             return None  # no pre-fault frames: cannot form y01
