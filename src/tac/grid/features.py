@@ -220,10 +220,10 @@ class PmuNoise:
         f = np.asarray(reports, float)
         f = f + rng.normal(0.0, self.frequency_hz, f.shape)
         n01 = rng.normal(0.0, self.flow_mw / np.sqrt(self.prefault_reports), y01.shape)
-        d = f[..., :-1] - f[..., -1:]
-        if d.ndim == 2:
+        if f.ndim == 2:  # one event: reports with a missing value left out
             return np.concatenate([y01 + n01, y02_from_reports(f[:, :-1], f[:, -1])])
-        return np.concatenate([y01 + n01, d.mean(axis=-2)], axis=-1)  # (clean: no NaN)
+        d = f[..., :-1] - f[..., -1:]  # events (clean: no NaN)
+        return np.concatenate([y01 + n01, d.mean(axis=-2)], axis=-1)
 
     def y0(self, fd: FeatureDef, t_clear: float, f_nominal: float, y01, angles,
            rng: np.random.Generator) -> tuple[np.ndarray, int]:

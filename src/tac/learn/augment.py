@@ -62,17 +62,20 @@ def make_augmenter(kind: str, table: EventTable, clean: float) -> PmuAugmenter |
         return None
     if kind != "pmu":
         raise ConfigError(f"augment {kind!r}: use none or pmu")
+    return PmuAugmenter(table, default_noise(), clean)
+
+
+def default_noise() -> PmuNoise:
+    """The PMU model's noise of config/pmu/impaired.yaml (as `tac validate features` uses)."""
     from tac.grid.case import config_dir
 
-    return PmuAugmenter(table, PmuNoise.from_pmu_config(config_dir() / DEFAULT_PMU_CONFIG), clean)
+    return PmuNoise.from_pmu_config(config_dir() / DEFAULT_PMU_CONFIG)
 
 
 def pmu_view(table: EventTable, seed: int) -> EventTable:
     """The table with every y0 one draw of the PMU model (no clean ones; seeded): what a model
     would be given online, for scoring."""
-    from tac.grid.case import config_dir
-
-    aug = PmuAugmenter(table, PmuNoise.from_pmu_config(config_dir() / DEFAULT_PMU_CONFIG), 0.0)
+    aug = PmuAugmenter(table, default_noise(), 0.0)
     view = table.subset(np.arange(table.n_events))
     view.y0 = aug.sample(np.arange(table.n_events), np.random.default_rng(seed))
     return view
