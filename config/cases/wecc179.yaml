@@ -36,21 +36,15 @@ ibrs:
   - {id: w118, bus: 118, p_mw: 800}    # TEVATR (S. California)
   - {id: w15,  bus: 15,  p_mw: 900}    # PALOVRDE (Arizona)
   - {id: w75,  bus: 75,  p_mw: 800}    # JOHN DAY (Pacific NW)
-dcs:
-  - {id: dc63, ibr: w63, input: local, K: 6000, Tw: 5.0, p_max_mw: 150,
-     why: "paper fixed set"}
-  - {id: dc79, ibr: w79, input: local, K: 6000, Tw: 5.0, p_max_mw: 150,
-     why: "paper fixed set"}
-  - {id: dc107, ibr: w107, input: local, K: 6000, Tw: 5.0, p_max_mw: 150,
-     why: "paper fixed set"}
-  - {id: dc140, ibr: w140, input: local, K: 2000, Tw: 5.0, p_max_mw: 100,
-     why: "paper fixed set"}
-  - {id: dc160, ibr: w160, input: diff, bus2: 112, K: 600, Tw: 5.0, p_max_mw: 60,
-     why: "gen 161 has the largest speed mode shape in the 0.72 Hz and 0.68 Hz modes (Utah/Wyoming vs N. California, 111/10/5 in antiphase) and the 1.03 Hz mode; input f(160) - f(112) spans that swing"}
-  - {id: dc112, ibr: w112, input: diff, bus2: 75, K: 3000, Tw: 5.0, p_max_mw: 130,
-     why: "gen 111 leads the 0.86 Hz (vs John Day 76 / 69), 0.68 Hz and 0.81 Hz modes; input f(112) - f(75)"}
-  - {id: dc138, ibr: w138, input: diff, bus2: 118, K: 3000, Tw: 5.0, p_max_mw: 150,
-     why: "gens 137/117 swing against each other in the 0.97 Hz mode, 137 leads the 0.94 Hz mode; input f(138) - f(118)"}
+dc_design: frequency-gain   # `tac design dcs` writes other designs; `--case wecc179@<design>` selects one
+dcs:   # the DC sites; their tuning is the DC design (config/cases/dc_designs/wecc179/<dc_design>.yaml)
+  - {id: dc63, ibr: w63}
+  - {id: dc79, ibr: w79}
+  - {id: dc107, ibr: w107}
+  - {id: dc140, ibr: w140}
+  - {id: dc160, ibr: w160}
+  - {id: dc112, ibr: w112}
+  - {id: dc138, ibr: w138}
 pmus: auto
 fixed_set: [dc63, dc79, dc107, dc140]   # the paper's fixed set (FC)
 base_oc: OC2

@@ -244,7 +244,7 @@ def bench(case_name: str, oc: str | None = None, n_faults: int | None = None,
     # the generator's own worker functions, engines prepared as its workers keep them
     worker_engine(case, ocx)
     plant = worker_plant(case, ocx)  # on the same ANDES engine
-    tasks = [Task(str(case.path), ocx.to_dict(), Fault.for_case(case, b).to_dict(), sp.t_switch,
+    tasks = [Task(case.ref, ocx.to_dict(), Fault.for_case(case, b).to_dict(), sp.t_switch,
                   t_end, False) for b in faults]
     rows = np.linspace(0, K - 1, andes_sims).astype(int)
     a_task = Task(**{**tasks[0].__dict__, "combos": combos[rows].tolist()})
@@ -281,7 +281,7 @@ def bench(case_name: str, oc: str | None = None, n_faults: int | None = None,
             continue
         if dev == gen_dev:  # the generator's worker path (its compiled step made first)
             tw = time.time()
-            warm_worker(str(case.path), ocx.to_dict(), "batch", tasks)
+            warm_worker(case.ref, ocx.to_dict(), "batch", tasks)
             print(f"batch[{dev}] warm-up (compile of the step for B={len(faults) * K}, once per "
                   f"process; not timed): {time.time() - tw:.1f} s", flush=True)
             t0 = time.time()
@@ -309,11 +309,11 @@ def bench(case_name: str, oc: str | None = None, n_faults: int | None = None,
     b_proc = out[f"batch_{gen_dev}_sims_per_h"]
     out["batch_process_sims_per_h"] = b_proc
     # --- per machine ---
-    ma = _machine_run("andes", a_task, a_workers, a_threads, str(case.path), ocx.to_dict())
+    ma = _machine_run("andes", a_task, a_workers, a_threads, case.ref, ocx.to_dict())
     print(f"andes per machine: {ma['workers']} workers x {ma['threads']} thread: {ma['sims']} sims "
           f"in {ma['wall_s']:.1f} s -> {ma['sims_per_h']:.0f} sims/h, peak RSS {ma['rss_mb']:.0f} MB "
           f"summed over workers", flush=True)
-    mb = _machine_run("batch", tasks, b_workers, b_threads, str(case.path), ocx.to_dict())
+    mb = _machine_run("batch", tasks, b_workers, b_threads, case.ref, ocx.to_dict())
     gflops = b_workers * run_flops / mb["wall_s"] / 1e9
     print(f"batch per machine: {mb['workers']} workers x {mb['threads']} thread: {mb['sims']} sims "
           f"({mb['ok']} ok) in {mb['wall_s']:.1f} s -> {mb['sims_per_h']:.0f} sims/h, "

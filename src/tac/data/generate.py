@@ -299,7 +299,7 @@ def plan(
         for b in fault_buses:
             f = Fault.for_case(case, int(b))
             tasks.append(
-                Task(str(case.path), oc.to_dict(), f.to_dict(), t_switch, t_end, keep_traces)
+                Task(case.ref, oc.to_dict(), f.to_dict(), t_switch, t_end, keep_traces)
             )
     return tasks
 

@@ -1,6 +1,9 @@
 """Case definition: a validated YAML file describing the plant (network, IBRs, DCs, PMUs, faults, OCs).
 
-``load_case("kundur")`` reads ``config/cases/kundur.yaml``; a path is accepted too. The schema is
+``load_case("kundur")`` reads ``config/cases/kundur.yaml``; a path is accepted too. The DCs' tuning may
+live in a *DC design* overlay, ``config/cases/dc_designs/<case_id>/<design>.yaml``, named by the
+case's ``dc_design`` key; ``load_case("wecc179@frequency-gain")`` selects another design of the same
+sites (the plant's hash follows the tuning it gets, not the design's name). The schema is
 checked with pydantic (unknown keys refused), then cross-checked against the ANDES network
 (buses, lines, generators exist; DCs sit on IBRs; fault buses exist). Every error names the file,
 the key and the reason.
@@ -46,7 +49,8 @@ class DCSpec(_Strict):
     input: Literal["local", "diff"] = "local"
     bus1: int | None = None  # input bus; default: the IBR's bus
     bus2: int | None = None  # remote bus for input = f(bus1) - f(bus2)
-    K: float = Field(gt=0, description="gain, pu power (system base) per pu frequency")
+    K: float = Field(description="gain, pu power (system base) per pu frequency; > 0 damps a "
+                     "local frequency without compensation, < 0 is a 180 degree rotation")
     Tw: float = Field(default=5.0, gt=0)
     T1: float = Field(default=0.0, ge=0)
     T2: float = Field(default=0.0, ge=0)
@@ -59,6 +63,8 @@ class DCSpec(_Strict):
     def _diff_needs_bus2(self) -> DCSpec:
         if self.input == "diff" and self.bus2 is None:
             raise ValueError(f"DC {self.id}: input 'diff' needs bus2")
+        if self.K == 0:
+            raise ValueError(f"DC {self.id}: K must not be 0")
         return self
 
 
@@ -113,6 +119,7 @@ class CaseSpec(_Strict):
     ibr_params: dict[str, float] = {}  # extra "REGCA1.<param>" / "REECA1.<param>" for every IBR
     init_ignore: list[str] = []  # residual names (prefixes) tolerated at t=0, e.g. "sig IEEEST"
     fixed_set: list[str] = []  # the conventional, always-on DC set schemes are compared with
+    dc_design: str | None = None  # the DC tuning overlay in use (config/cases/dc_designs/<id>/)
 
     @model_validator(mode="after")
     def _consistency(self) -> CaseSpec:
@@ -189,10 +196,26 @@ class Case:
     def hash(self) -> str:
         # defaults excluded: a new optional schema field does not change existing cases' hashes
         # fixed_set names a comparison scheme, not the plant: it does not change the hash
+        # dc_design names the tuning; the tuning itself is in dcs (so a design's name is not the plant)
         canon = json.dumps(self.spec.model_dump(mode="json", exclude_defaults=True,
-                                                exclude={"fixed_set"}),
+                                                exclude={"fixed_set", "dc_design"}),
                            sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canon.encode()).hexdigest()
+
+    @property
+    def design(self) -> str | None:
+        """The DC design overlay in use (None: the tuning is written in the case file)."""
+        return self.spec.dc_design
+
+    @property
+    def name(self) -> str:
+        """``case_id`` or ``case_id@design``: what :func:`load_case` takes to load this case."""
+        return self.case_id if not self.design else f"{self.case_id}@{self.design}"
+
+    @property
+    def ref(self) -> str:
+        """The case file (and design) as :func:`load_case` takes it in another process."""
+        return str(self.path) if not self.design else f"{self.path}@{self.design}"
 
     # -- convenient views -------------------------------------------------------------------
     @property
@@ -338,6 +361,7 @@ def read_network(andes_case: str) -> dict:
 
 
 def resolve_case_path(path_or_name: str | Path) -> Path:
+    path_or_name = str(path_or_name).partition("@")[0]
     p = Path(path_or_name)
     if p.suffix in (".yaml", ".yml") or p.exists():
         if not p.is_file():
@@ -350,7 +374,7 @@ def resolve_case_path(path_or_name: str | Path) -> Path:
     return cand
 
 
-def _fmt_validation(path: Path, exc: ValidationError) -> str:
+def _fmt_validation(path, exc: ValidationError) -> str:
     parts = []
     for e in exc.errors():
         loc = ".".join(str(x) for x in e["loc"]) or "<root>"
@@ -358,25 +382,69 @@ def _fmt_validation(path: Path, exc: ValidationError) -> str:
     return f"{path}: invalid case: " + "; ".join(parts)
 
 
-_CACHE: dict[tuple[str, float], Case] = {}
+_CACHE: dict[tuple, Case] = {}
+DESIGN_FIELDS = ("input", "bus1", "bus2", "K", "Tw", "T1", "T2", "T3", "T4", "p_max_mw", "why")
 
 
-def load_case(path_or_name: str | Path, check_network: bool = True) -> Case:
-    """Load and validate a case by name (``config/cases/<name>.yaml``) or path."""
-    path = resolve_case_path(path_or_name).resolve()
-    key = (str(path), path.stat().st_mtime)
-    if key in _CACHE and (not check_network or _CACHE[key]._network is not None):
-        return _CACHE[key]
+def design_path(case_path: Path, case_id: str, design: str) -> Path:
+    """Where the DC design ``design`` of a case file lives."""
+    return case_path.parent / "dc_designs" / case_id / f"{design}.yaml"
+
+
+def _read_yaml(path: Path, what: str) -> dict:
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
+        raise ConfigError(f"{path}: {what}: top level must be a mapping")
+    return raw
+
+
+def apply_design(raw: dict, path: Path, design: str) -> tuple[dict, Path]:
+    """``raw`` (a case mapping) with the DC tuning of overlay ``design`` merged into its ``dcs``."""
+    case_id = str(raw.get("case_id", path.stem))
+    opath = design_path(path, case_id, design)
+    if not opath.is_file():
+        folder = opath.parent
+        avail = sorted(q.stem for q in folder.glob("*.yaml")) if folder.is_dir() else []
+        raise ConfigError(f"{path}: dc_design {design!r}: no {opath} (designs: {avail})")
+    over = _read_yaml(opath, "DC design")
+    tuned = over.get("dcs")
+    sites = {d.get("id"): d for d in raw.get("dcs", []) if isinstance(d, dict)}
+    if not isinstance(tuned, dict) or set(tuned) != set(sites):
+        got = sorted(tuned) if isinstance(tuned, dict) else tuned
+        raise ConfigError(f"{opath}: dcs must map every DC of the case {sorted(sites)} to its "
+                          f"tuning (got {got})")
+    dcs = []
+    for dc_id, site in sites.items():
+        t = tuned[dc_id]
+        bad = sorted(set(t or {}) - set(DESIGN_FIELDS)) if isinstance(t, dict) else ["<not a map>"]
+        if bad:
+            raise ConfigError(f"{opath}: dcs.{dc_id}: {bad} are not DC tuning fields "
+                              f"{list(DESIGN_FIELDS)}")
+        dcs.append({**site, **t})
+    return {**raw, "dcs": dcs, "dc_design": design}, opath
+
+
+def load_case(path_or_name: str | Path, check_network: bool = True) -> Case:
+    """Load and validate a case by name (``config/cases/<name>.yaml``) or path, optionally with
+    ``@<design>`` to select a DC design overlay other than the case's ``dc_design``."""
+    ref, _, design = str(path_or_name).partition("@")
+    path = resolve_case_path(ref).resolve()
+    raw = _read_yaml(path, "case")
+    design = design or raw.get("dc_design")
+    opath = None
+    if design:
+        raw, opath = apply_design(raw, path, str(design))
+    key = (str(path), path.stat().st_mtime, design, opath.stat().st_mtime if opath else None)
+    if key in _CACHE and (not check_network or _CACHE[key]._network is not None):
+        return _CACHE[key]
     try:
         spec = CaseSpec.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(_fmt_validation(path, exc)) from exc
+        where = path if opath is None else f"{path} with DC design {opath}"
+        raise ConfigError(_fmt_validation(where, exc)) from exc
     case = Case(spec, path)
     if check_network:
         case.check_network()

@@ -1,0 +1,61 @@
+"""`tac design dcs`: the residue-method design of a case's DCs (overlay + report)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+
+def _dcs(args: argparse.Namespace) -> int:
+    from tac.design.closedloop import ClosedLoop
+    from tac.design.dcs import design_dcs, write_overlay
+    from tac.design.report import nonlinear_check, write_report
+    from tac.grid.case import load_case
+
+    command = (f"tac design dcs --case {shlex.quote(args.case)} --name {args.name} "
+               f"--points {args.points:g} --swing-mhz {args.swing_mhz:g} --tw {args.tw:g}")
+    case = load_case(args.case)
+    res = design_dcs(case, oc=args.oc, design=args.name, n_modes=args.modes, points=args.points,
+                     swing_mhz=args.swing_mhz, Tw=args.tw)
+    overlay = write_overlay(res, command)
+    print(f"wrote {overlay}")
+    designed = load_case(f"{case.path}@{args.name}")
+    other = {}
+    for name in args.compare:
+        prev = load_case(f"{case.path}@{name}")
+        cl = ClosedLoop(prev, designed.oc(res.oc_name))
+        rows = {}
+        if prev.spec.fixed_set:
+            rows["fixed set"] = cl.track(res.modes, list(prev.spec.fixed_set))
+        rows["all DCs"] = cl.track(res.modes, prev.dc_ids)
+        other[name] = rows
+    nl = None if args.no_nonlinear else nonlinear_check(designed, res.oc_name)
+    out = Path(args.out or f"reports/design/{case.case_id}")
+    path = write_report(res, out, command, overlay, nonlinear=nl, other=other)
+    print(f"wrote {path}")
+    fixed = res.interaction.get("fixed set")
+    from tac.design.openloop import damping
+
+    print(f"design case={case.case_id} name={args.name} "
+          + " ".join(f"{d.dc_id}={100 * d.zeta_closed:.2f}%" for d in res.dcs)
+          + ("" if fixed is None else f" fixed_min={100 * min(damping(x) for x in fixed):.2f}%"))
+    return 0
+
+
+def register(cli) -> None:
+    p = cli.command("design", "dcs", help="design every DC of a case by the residue method "
+                    "(writes the case's DC design overlay and a report)", func=_dcs)
+    p.add_argument("--case", default="wecc179")
+    p.add_argument("--oc", default=None, help="operating condition (default: the case's base OC)")
+    p.add_argument("--name", default="residue", help="design name (the overlay file's name)")
+    p.add_argument("--modes", type=int, default=8, help="least-damped modes considered")
+    p.add_argument("--points", type=float, default=0.05,
+                   help="damping added to each DC's target mode, alone (0.05 = 5 points)")
+    p.add_argument("--swing-mhz", type=float, default=20.0,
+                   help="leading-machine swing up to which a DC stays linear (gain cap)")
+    p.add_argument("--tw", type=float, default=10.0, help="washout time constant (s)")
+    p.add_argument("--compare", nargs="*", default=["frequency-gain"],
+                   help="other designs of the case to put in the interaction table")
+    p.add_argument("--no-nonlinear", action="store_true", help="skip the batch-engine check")
+    p.add_argument("--out", default=None, help="report folder (default reports/design/<case>)")
