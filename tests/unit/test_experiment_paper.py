@@ -13,13 +13,11 @@ import pytest
 
 from tac.combos import combo_codes
 from tac.errors import ConfigError
-from tac.experiments.paper import (
-    PaperConfig,
-    coi_spectrum,
-    load_inputs,
-    run_paper,
-    section_g,
-)
+from tac.experiments.paper import g_differences
+from tac.experiments.paper.config import PaperConfig
+from tac.experiments.paper.context import load_inputs
+from tac.experiments.paper.runner import run_paper
+from tac.experiments.paper.spectra import coi_spectrum
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "data" / "kundur"
@@ -178,7 +176,7 @@ def test_section_g_says_where_dic_loses():
             "dic_max_regret_pct": 33.3, "fixed_worse_than_none": 0, "dic_worse_than_none": 0}
     info = {"case": "kundur", "engine": "andes", "n_events": 1, "n_combos": 8, "t_end": 20.0,
             "t_switch": 2.55, "model_structure": {"kind": "structured"}, "model_params": 10}
-    g = section_g({"a": {"summary_all": summ, "rows_paper": [row], "rows_base": [row]}}, info)
+    g = g_differences.run({"a": {"summary_all": summ, "rows_paper": [row], "rows_base": [row]}}, info)
     text = "\n".join(g["bullets"])
     assert "DIC does not beat the fixed set here" in text
     assert "DIC loses to the fixed set at the base OC for faults 5" in text

@@ -6,7 +6,8 @@ import argparse
 
 
 def _paper(args: argparse.Namespace) -> int:
-    from tac.experiments.paper import PaperConfig, run_paper
+    from tac.experiments.paper.config import PaperConfig
+    from tac.experiments.paper.runner import run_paper
 
     out = args.out or f"reports/paper/{args.case}"
     cfg = PaperConfig(
@@ -23,7 +24,7 @@ def _paper(args: argparse.Namespace) -> int:
 
 
 def register(cli) -> None:
-    from tac.experiments.paper import DELAYS, SECTIONS
+    from tac.experiments.paper.config import DELAYS, SECTIONS
 
     p = cli.command("experiment", "paper", func=_paper,
                     help="the paper's experiments on a dataset + model: README.md and PNGs")

@@ -3,9 +3,10 @@
 from .artifact import TAModel, load_model, save_model
 from .data import EventTable, all_combos, combo_codes
 from .features import Scaler, TargetScaler
-from .metrics import event_metrics, summarize
+from .metrics import event_metrics, spearman, summarize
 from .models import EnsembleNet, MLPNet, StructuredNet, TANet, build_net
 from .splits import Split, group_kfold, make_split
+from .studies import learning_curve, retrain_config, train_on_faults
 from .training import TrainConfig, cross_validate, evaluate_model, fit, grid, train_net
 
 __all__ = [
@@ -28,9 +29,13 @@ __all__ = [
     "fit",
     "grid",
     "group_kfold",
+    "learning_curve",
     "load_model",
     "make_split",
+    "retrain_config",
     "save_model",
+    "spearman",
     "summarize",
     "train_net",
+    "train_on_faults",
 ]

@@ -19,7 +19,8 @@ from .augment import pmu_view
 from .data import EventTable
 from .report import breakdown, plot_curve, plot_events, write_event_csv, write_json, write_markdown
 from .splits import make_split
-from .training import TrainConfig, as_model, evaluate_model, fit, grid, train_net
+from .studies import learning_curve
+from .training import TrainConfig, evaluate_model, fit, grid
 
 
 def _layers(text: str) -> list[int]:
@@ -133,38 +134,6 @@ def cmd_train(a: argparse.Namespace) -> int:
     out = save_model(model, a.out)
     print(f"saved {out} ({model.model_id}) in {time.perf_counter() - t0:.1f}s")
     return 0
-
-
-def learning_curve(
-    table: EventTable,
-    train_idx: np.ndarray,
-    test_idx: np.ndarray,
-    cfg: TrainConfig,
-    counts: list[int],
-    seed: int = 0,
-    fixed_set=None,
-    progress: bool = True,
-) -> list[dict]:
-    """Train `cfg` on the events of the first n OCs (seeded order) of the training part, for each
-    n in `counts`; evaluate each on the same test events."""
-    ocs = sorted({table.ocs[i] for i in train_idx})
-    order = [ocs[i] for i in np.random.default_rng(seed).permutation(len(ocs))]
-    test = table.subset(test_idx)
-    out = []
-    for n in counts:
-        if n > len(order):
-            break
-        keep = set(order[:n])
-        idx = np.array([i for i in train_idx if table.ocs[i] in keep])
-        sub = table.subset(idx)
-        net, sc, tg, _ = train_net(sub, cfg, progress=progress, desc=f"curve {n} OCs")
-        _, summ, _ = evaluate_model(as_model(net, sc, tg, sub), test, fixed_set)
-        out.append({"n_ocs": n, "n_train_events": len(idx), **summ})
-        print(
-            f"  {n:3d} OCs ({len(idx)} events): mape={100 * summ['mean_mape']:.2f}% "
-            f"spearman={summ['mean_spearman']:.4f} regret={100 * summ['mean_regret']:.2f}%"
-        )
-    return out
 
 
 def cmd_evaluate(a: argparse.Namespace) -> int:

@@ -87,3 +87,10 @@ def summarize(rows: list[dict[str, float]]) -> dict[str, float]:
     sp = sp[np.isfinite(sp)]
     out["min_spearman"] = float(sp.min()) if sp.size else float("nan")
     return out
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman of a and b over the entries finite in both; NaN where it is undefined (constant
+    input), unlike event_metrics, which scores a constant prediction 0."""
+    m = np.isfinite(a) & np.isfinite(b)
+    return float(stats.spearmanr(np.asarray(a)[m], np.asarray(b)[m]).statistic)

@@ -1,0 +1,146 @@
+"""e. Delay robustness, offline: DIC switched at t_clear + tau, communication loss, fixed set."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tac.combos import all_combos
+from tac.errors import ConfigError
+
+from . import plots
+from .config import floats
+from .context import Context
+from .reference import PAPER, paper_case
+
+TITLE = "Delay robustness against the fixed set"
+FIGURE = "e_delay.png"
+
+
+def _taus(ctx: Context) -> list[float]:
+    sp = ctx.case.spec
+    taus = floats(ctx.cfg.delays, "--delays")
+    bad = [t for t in taus if not 0 <= t < sp.t_end - sp.t_clear]
+    if bad:
+        raise ConfigError(f"--delays: {bad} outside [0, t_end - t_clear)")
+    return taus
+
+
+def _oc_rows(ctx: Context, oc: str, taus: list[float]) -> list[dict]:
+    """S of no DC, the fixed set and DIC (at t_switch and at each t_clear + tau) per fault."""
+    from tac.grid.batch import run_events
+    from tac.grid.fault import Fault
+
+    sp, nc = ctx.case.spec, all_combos(ctx.n_c)
+    evs = [ctx.event(oc, b) for b in ctx.faults(oc)]
+    faults = [Fault(**ev.fault) for ev in evs]
+    dic = [ctx.coord.decide(ev.y0).code for ev in evs]
+    uniq = sorted(set(dic))
+    plant = ctx.plant(oc)
+    ref_codes = list(dict.fromkeys([0, ctx.fixed_code] + uniq))
+    ref = run_events(plant, faults, nc[ref_codes], t_switch=sp.t_switch, raise_pre=False)
+    per_tau = {tau: run_events(plant, faults, nc[uniq], t_switch=sp.t_clear + tau,
+                               raise_pre=False) for tau in taus}
+    rows = []
+    for i, ev in enumerate(evs):
+        S_none = float(ref[i].S[ref_codes.index(0)])
+        d = {f"{tau:g}": float(per_tau[tau][i].S[uniq.index(dic[i])]) for tau in taus}
+        rows.append({"oc": oc, "fault_bus": ev.bus, "dic": dic[i], "S_none": S_none,
+                     "S_fixed": float(ref[i].S[ref_codes.index(ctx.fixed_code)]),
+                     "S_dic_t_switch": float(ref[i].S[ref_codes.index(dic[i])]), "S_dic": d,
+                     "S_loss": S_none})
+    return rows
+
+
+def _summary(rows: list[dict], taus: list[float]) -> dict:
+    summ = {}
+    for tau in taus:
+        k = f"{tau:g}"
+        v = [r for r in rows if np.isfinite(r["S_dic"][k])]
+        summ[k] = {
+            "mean_vs_fixed_pct": float(np.mean([100 * (1 - r["S_dic"][k] / r["S_fixed"])
+                                                for r in v])),
+            "mean_vs_none_pct": float(np.mean([100 * (1 - r["S_dic"][k] / r["S_none"])
+                                               for r in v])),
+            "worse_than_fixed": int(sum(r["S_dic"][k] > r["S_fixed"] for r in v)),
+            "worse_than_none": int(sum(r["S_dic"][k] > r["S_none"] for r in v)), "n": len(v)}
+    summ["loss"] = {"mean_vs_fixed_pct": float(np.mean([100 * (1 - r["S_none"] / r["S_fixed"])
+                                                         for r in rows])),
+                    "mean_vs_none_pct": 0.0,
+                    "worse_than_fixed": int(sum(r["S_none"] > r["S_fixed"] for r in rows)),
+                    "worse_than_none": 0, "n": len(rows)}
+    return summ
+
+
+def run(ctx: Context) -> dict:
+    from tqdm import tqdm
+
+    sp = ctx.case.spec
+    taus = _taus(ctx)
+    rows = []
+    for oc in tqdm(ctx.oc_set(ctx.cfg.delay_ocs, "--delay-ocs"), desc="e: delays",
+                   disable=not ctx.cfg.progress):
+        rows += _oc_rows(ctx, oc, taus)
+    res = {"taus": taus, "rows": rows, "summary": _summary(rows, taus), "t_switch": sp.t_switch,
+           "t_clear": sp.t_clear, "figures": [FIGURE]}
+    _plot(ctx, res)
+    return res
+
+
+def _plot(ctx: Context, res: dict) -> None:
+    fig, ax = plots.plt().subplots(1, 2, figsize=(12, 4.2))
+    taus = res["taus"]
+    s = res["summary"]
+    ax[0].plot(taus, [s[f"{t:g}"]["mean_vs_fixed_pct"] for t in taus], "o-",
+               label="ours: DIC at t_clear + tau")
+    ax[0].axhline(s["loss"]["mean_vs_fixed_pct"], color="tab:red", ls=":",
+                  label="ours: communication loss (no DC)")
+    if paper_case(ctx.case.case_id):
+        pt = PAPER["delay_vs_fc_pct"]
+        ax[0].plot(list(pt), list(pt.values()), "s--", color="k", label="paper")
+    ax[0].axhline(0, color="k", lw=0.6)
+    ax[0].set_xlabel("delay tau after fault clearing (s)")
+    ax[0].set_ylabel("mean TA reduction vs fixed set (%)")
+    ax[0].set_title("delay robustness (offline, batch engine)", fontsize=9)
+    ax[0].grid(True, alpha=0.3)
+    ax[0].legend(fontsize=7)
+    rows = res["rows"]
+    x = np.arange(len(rows))
+    w = 0.8 / (len(taus) + 1)
+    for i, t in enumerate(taus):
+        ax[1].bar(x + (i - len(taus) / 2) * w,
+                  [100 * (1 - r["S_dic"][f"{t:g}"] / r["S_fixed"]) for r in rows], w,
+                  label=f"DIC, tau {t:g} s")
+    ax[1].bar(x + (len(taus) / 2) * w, [100 * (1 - r["S_none"] / r["S_fixed"]) for r in rows], w,
+              label="loss (no DC)", color="tab:gray")
+    ax[1].axhline(0, color="k", lw=0.6)
+    ax[1].set_xticks(x, [f"{r['oc']} f{r['fault_bus']}" for r in rows], fontsize=7, rotation=45)
+    ax[1].set_ylabel("TA reduction vs fixed set (%)")
+    ax[1].set_title("per event", fontsize=9)
+    ax[1].grid(True, axis="y", alpha=0.3)
+    ax[1].legend(fontsize=6)
+    plots.save(fig, ctx.out / FIGURE)
+
+
+def _paper_cell(k: str, wecc: bool) -> str:
+    if not wecc:
+        return "-"
+    if k == "loss":
+        return PAPER["delay_loss"]
+    p = PAPER["delay_vs_fc_pct"].get(float(k))
+    return "-" if p is None else f"{p} %"
+
+
+def render(res: dict, info: dict) -> list[str]:
+    L = [f"Each event re-simulated with the batch engine: DIC's combination switched at t_clear + "
+         f"tau (t_clear = {res['t_clear']} s), communication loss = nothing switched (no DC), the "
+         f"fixed set switched at t_switch = {res['t_switch']} s; {len(res['rows'])} events.", "",
+         "| scheme | mean red. vs fixed set | vs no DC | worse than fixed | worse than no DC "
+         "| paper (vs fixed set) |", "|---|---:|---:|---:|---:|---|"]
+    wecc = paper_case(info["case"])
+    for k, s in res["summary"].items():
+        name = "communication loss (no DC)" if k == "loss" else f"DIC, tau = {k} s"
+        L.append(f"| {name} | {s['mean_vs_fixed_pct']:+.1f} % | {s['mean_vs_none_pct']:+.1f} % | "
+                 f"{s['worse_than_fixed']}/{s['n']} | {s['worse_than_none']}/{s['n']} | "
+                 f"{_paper_cell(k, wecc)} |")
+    L += ["", f"![delay]({FIGURE})"]
+    return L

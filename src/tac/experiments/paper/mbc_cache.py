@@ -1,0 +1,44 @@
+"""MBC's pick per event (tac.mbc.evaluate.compare_with_dataset), cached in results/mbc_cache.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tac.errors import TacError
+
+from .context import Context
+
+
+def cache_path(ctx: Context) -> Path:
+    return ctx.out / "results" / "mbc_cache.json"
+
+
+def ensure_mbc(ctx: Context, keys: list[tuple[str, int]]) -> None:
+    """Fill ctx.mbc_rows for these (OC, fault) events, from the cache or by running tac.mbc."""
+    if not ctx.cfg.mbc:
+        return
+    from tac.mbc.evaluate import compare_with_dataset
+
+    path = cache_path(ctx)
+    if not ctx.mbc_rows and path.is_file():
+        c = json.loads(path.read_text())
+        if c.get("case_hash") == ctx.case.hash and c.get("data") == str(ctx.cfg.data):
+            ctx.mbc_rows.update(c["rows"])
+    todo: dict[str, list[int]] = {}
+    for oc, bus in keys:
+        if ctx.event(oc, bus).event_id not in ctx.mbc_rows:
+            todo.setdefault(oc, []).append(bus)
+    for oc, buses in todo.items():
+        for bus in buses:  # one at a time: MBC's x0 comes from ANDES, which may fail an event
+            try:
+                rows = compare_with_dataset(ctx.cfg.data, ocs=[oc], faults=[bus],
+                                            statuses=False, progress=ctx.cfg.progress)
+            except TacError as exc:
+                print(f"MBC: {oc} fault {bus}: no pick ({exc})", flush=True)
+                ctx.mbc_rows[ctx.event(oc, bus).event_id] = {"failed": str(exc)}
+                continue
+            for r in rows:
+                ctx.mbc_rows[ctx.event(r["oc"], r["fault_bus"]).event_id] = r
+        path.write_text(json.dumps({"case_hash": ctx.case.hash, "data": str(ctx.cfg.data),
+                                    "rows": ctx.mbc_rows}, indent=1))
