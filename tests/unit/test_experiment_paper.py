@@ -219,3 +219,12 @@ def test_generalisation_section(tmp_path):
         for m in r["models"].values():
             assert -1 <= m["spearman"] <= 1 and m["regret_pct"] >= 0
     assert {s["fault_bus"] for s in c["spectra"] if s["unseen"]} == {1, 3}
+
+
+def test_every_section_module_has_title_run_and_render():
+    from tac.experiments.paper.config import SECTIONS
+    from tac.experiments.paper.report import section
+
+    for key in SECTIONS:
+        mod = section(key)
+        assert mod.TITLE and callable(mod.run) and callable(mod.render), key

@@ -166,11 +166,9 @@ def _plot(ctx: Context, res: dict) -> None:
     if paper_case(ctx.case.case_id):
         ax[1].axhline(PAPER["corridor_spearman_pct"], color="k", ls="--", lw=1,
                       label=f"paper mean {PAPER['corridor_spearman_pct']} %")
-    ax[1].set_xticks(x, [f"{r['oc']} f{r['fault_bus']}" for r in rows], fontsize=8)
-    ax[1].set_ylabel("Spearman predicted vs simulated TA (%)")
-    ax[1].set_title("unseen faults: ranking of every combination", fontsize=9)
-    ax[1].grid(True, axis="y", alpha=0.3)
-    ax[1].legend(fontsize=7)
+    plots.label_bars(ax[1], [f"{r['oc']} f{r['fault_bus']}" for r in rows],
+                     "Spearman predicted vs simulated TA (%)",
+                     "unseen faults: ranking of every combination")
     plots.save(fig, ctx.out / FIGURE)
 
 

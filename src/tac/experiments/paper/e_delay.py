@@ -14,6 +14,12 @@ from .reference import PAPER, paper_case
 
 TITLE = "Delay robustness against the fixed set"
 FIGURE = "e_delay.png"
+ROWS = {"loss": "communication loss (no DC)"}  # summary rows other than DIC at a delay
+
+
+def is_delay(key: str) -> bool:
+    """Whether summary row `key` is DIC switched at t_clear + tau (key = tau)."""
+    return key not in ROWS
 
 
 def _taus(ctx: Context) -> list[float]:
@@ -113,11 +119,9 @@ def _plot(ctx: Context, res: dict) -> None:
     ax[1].bar(x + (len(taus) / 2) * w, [100 * (1 - r["S_none"] / r["S_fixed"]) for r in rows], w,
               label="loss (no DC)", color="tab:gray")
     ax[1].axhline(0, color="k", lw=0.6)
-    ax[1].set_xticks(x, [f"{r['oc']} f{r['fault_bus']}" for r in rows], fontsize=7, rotation=45)
-    ax[1].set_ylabel("TA reduction vs fixed set (%)")
-    ax[1].set_title("per event", fontsize=9)
-    ax[1].grid(True, axis="y", alpha=0.3)
-    ax[1].legend(fontsize=6)
+    plots.label_bars(ax[1], [f"{r['oc']} f{r['fault_bus']}" for r in rows],
+                     "TA reduction vs fixed set (%)", "per event", tick_size=7, legend_size=6,
+                     rotation=45)
     plots.save(fig, ctx.out / FIGURE)
 
 
@@ -126,7 +130,7 @@ def _paper_cell(k: str, wecc: bool) -> str:
         return "-"
     if k == "loss":
         return PAPER["delay_loss"]
-    p = PAPER["delay_vs_fc_pct"].get(float(k))
+    p = PAPER["delay_vs_fc_pct"].get(float(k)) if is_delay(k) else None
     return "-" if p is None else f"{p} %"
 
 
@@ -138,7 +142,7 @@ def render(res: dict, info: dict) -> list[str]:
          "| paper (vs fixed set) |", "|---|---:|---:|---:|---:|---|"]
     wecc = paper_case(info["case"])
     for k, s in res["summary"].items():
-        name = "communication loss (no DC)" if k == "loss" else f"DIC, tau = {k} s"
+        name = f"DIC, tau = {k} s" if is_delay(k) else ROWS[k]
         L.append(f"| {name} | {s['mean_vs_fixed_pct']:+.1f} % | {s['mean_vs_none_pct']:+.1f} % | "
                  f"{s['worse_than_fixed']}/{s['n']} | {s['worse_than_none']}/{s['n']} | "
                  f"{_paper_cell(k, wecc)} |")

@@ -5,6 +5,7 @@ Unlike the others this section runs on the stored results, not on the context: `
 
 from __future__ import annotations
 
+from .e_delay import is_delay
 from .reference import PAPER, paper_case
 from .schemes import worse
 
@@ -133,12 +134,12 @@ def _tau(tau: float) -> str:
 
 def _e(e: dict, wecc: bool) -> list[str]:
     s = e["summary"]
-    parts = [f"tau {k} s {v['mean_vs_fixed_pct']:+.1f} %" for k, v in s.items() if k != "loss"]
+    parts = [f"tau {k} s {v['mean_vs_fixed_pct']:+.1f} %" for k, v in s.items() if is_delay(k)]
     paper = ", ".join(f"{v} % at {_tau(t)}" for t, v in PAPER["delay_vs_fc_pct"].items())
     B = ["Delay (mean TA reduction vs the fixed set): " + ", ".join(parts)
          + f"; communication loss {s['loss']['mean_vs_fixed_pct']:+.1f} %"
          + (f" (paper: {paper})." if wecc else ".")]
-    worst = [k for k, v in s.items() if k != "loss" and v["worse_than_fixed"]]
+    worst = [k for k, v in s.items() if is_delay(k) and v["worse_than_fixed"]]
     if worst:
         B.append("With delay, DIC is worse than the fixed set in some events at tau = "
                  + ", ".join(f"{k} s ({s[k]['worse_than_fixed']}/{s[k]['n']})" for k in worst)

@@ -24,11 +24,17 @@ def bar_reductions(ax, labels, series: dict[str, list[float]], title: str) -> No
         ax.bar(x + (i - (n - 1) / 2) * w, vals, w, label=name, hatch=hatch,
                alpha=0.6 if hatch else 0.9)
     ax.axhline(0, color="k", lw=0.6)
-    ax.set_xticks(x, labels, fontsize=8)
-    ax.set_ylabel("TA reduction vs no DC (%)")
+    label_bars(ax, labels, "TA reduction vs no DC (%)", title)
+
+
+def label_bars(ax, labels, ylabel: str, title: str, tick_size: int = 8, legend_size: int = 7,
+               **tick_kw) -> None:
+    """Ticks at 0..n-1 named `labels`, axis label, title, y grid and legend of a bar chart."""
+    ax.set_xticks(np.arange(len(labels)), labels, fontsize=tick_size, **tick_kw)
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=legend_size)
 
 
 def save(fig, path) -> None:
