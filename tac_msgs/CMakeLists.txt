@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CoordinationDecision.msg"
   "msg/LockstepTick.msg"
   "msg/LockstepAck.msg"
+  "msg/PlantEnergy.msg"
   "srv/InjectFault.srv"
   "srv/SetInService.srv"
   DEPENDENCIES std_msgs builtin_interfaces

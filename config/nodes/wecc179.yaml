@@ -52,6 +52,15 @@
     verify_key: ""             # public key path: the graph file's keys (tac launch), or -p verify_key:=...
     insecure: false            # true: start without a key, commands unchecked
     command_window_s: 2.0      # a command stamped further than this (sim s) from the agent's clock is refused
+/**/view:                      # the live view (tac view; optional in a graph)
+  ros__parameters:
+    use_sim_time: true
+    host: 127.0.0.1            # loopback only unless allow_remote (no authentication)
+    port: 8765
+    allow_remote: false
+    backlog: 1024              # messages queued per client (oldest dropped)
+    discover_period_s: 1.0
+    diagnostics_period_s: 5.0
 /**:
   ros__parameters:
     case: wecc179   # the graph's case, for every node

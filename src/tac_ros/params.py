@@ -103,6 +103,21 @@ class IbrAgentParams(NodeParams):
                                     "agent's clock is refused as stale / future")
 
 
+class ViewParams(NodeParams):
+    host: str = Field("127.0.0.1", description="address the Foxglove WebSocket server binds; "
+                      "a non-loopback one is refused unless allow_remote")
+    port: int = Field(8765, ge=0, le=65535, description="its TCP port; 0 = any free one (logged)")
+    allow_remote: bool = Field(False, description="serve on a non-loopback host: the protocol "
+                               "has no authentication, anyone who reaches the port sees every "
+                               "topic")
+    backlog: int = Field(1024, ge=16, description="messages queued per client; a slow client "
+                         "loses the oldest ones, the graph never waits for it")
+    discover_period_s: float = Field(1.0, gt=0, description="look for new topics this often "
+                                     "(wall s)")
+    diagnostics_period_s: float = Field(5.0, gt=0, description="/diagnostics period: clients, "
+                                        "messages forwarded (wall s)")
+
+
 def latency(spec: str, name: str):
     """A `tac.latency.Latency` from its YAML text (a number = fixed seconds)."""
     from tac.latency import Latency, parse_config
@@ -119,6 +134,7 @@ PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
     "supervisor": SupervisorParams,
     "coordinator": CoordinatorParams,
     "ibr_agent": IbrAgentParams,
+    "view": ViewParams,
 }
 EXECUTABLE_BY_PARAMS = {m: e for e, m in PARAMS_BY_EXECUTABLE.items()}
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 EVENTS = "grid/events"
+ENERGY = "grid/energy"  #: the plant's E(t) and E(t)/E(t0) after each step (tac_msgs/PlantEnergy)
 FRAMES = "supervisor/frames"
 DECISION = "coordinator/decision"
 INJECT_FAULT = "grid/inject_fault"
@@ -20,6 +21,8 @@ INJECT_FAULT = "grid/inject_fault"
 LOCKSTEP_TICK = "grid/lockstep/tick"
 LOCKSTEP_ACK = "grid/lockstep/ack"
 AGENTS = "ibr"  #: agents' namespace (relative to the graph's)
+#: the live view's derived channels (Foxglove only, not ROS topics: tac_ros.view)
+VIEW_DECISION = "/tac_view/decision"
 
 
 def pmu(pmu_id: str) -> str:
@@ -32,6 +35,11 @@ def q_cmd(dc_id: str) -> str:
 
 def dc_status(dc_id: str) -> str:
     return f"{AGENTS}/{dc_id}/status"
+
+
+def view_dc(dc_id: str) -> str:
+    """The live view's derived on/off channel of a DC (Foxglove only)."""
+    return f"/tac_view/dc/{dc_id}"
 
 
 def set_in_service(dc_id: str) -> str:

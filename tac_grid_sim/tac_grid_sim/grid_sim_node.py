@@ -21,7 +21,7 @@ from tac.errors import ConfigError, SimulationError, TacError
 from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
 from tac.runtime.plant import PlantLoop, PlantRunner, fleet_configs
-from tac_msgs.msg import DcStatus, FaultEvent, PmuSample
+from tac_msgs.msg import DcStatus, FaultEvent, PlantEnergy, PmuSample
 from tac_msgs.srv import InjectFault
 from tac_ros import qos, topics, validate
 from tac_ros.convert import to_seconds, to_stamp
@@ -62,6 +62,7 @@ class GridSimNode(Node):
         self.diag = Diagnostics(self)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
+        self.energy_pub = self.create_publisher(PlantEnergy, topics.ENERGY, qos.RELIABLE)
         self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.pmu(p.lockstep))
                          for pid in runner.fleet.streams}
         # inputs in a callback group of their own, so that a multi-threaded executor serves them
@@ -219,6 +220,8 @@ class GridSimNode(Node):
         for s in out.samples:
             self.pmu_pubs[s.pmu_id].publish(_to_msg(s))
         self._n_samples += len(out.samples)
+        if out.energy is not None:
+            self.energy_pub.publish(_energy_msg(out.energy))
         if self._steps % 60 == 0:
             self._report_pace()
         if self.plant.t >= self.params.horizon_s - 1e-9:
@@ -270,6 +273,12 @@ def _to_msg(s) -> PmuSample:
                   voltage_pu=s.vm, voltage_angle_rad=s.va, flow_ids=list(s.flow_ids),
                   flow_mw=[float(v) for v in s.flows], stat=s.stat)
     m.header.stamp, m.header.frame_id = to_stamp(max(s.stamp, 0.0)), s.pmu_id
+    return m
+
+
+def _energy_msg(e) -> PlantEnergy:
+    m = PlantEnergy(energy=e.energy, energy_t0=e.energy_t0, ratio=e.ratio, t0_s=e.t0)
+    m.header.stamp, m.header.frame_id = to_stamp(e.t), "grid"
     return m
 
 

@@ -27,6 +27,7 @@ from tac.errors import ConfigError
 from tac.grid.fault import Fault
 from tac.grid.features import FEATURES, pmu_frequency, record_until
 from tac.pmu import PmuConfig, PmuFleet, PmuFleetConfig, PmuSample, PmuTruth
+from tac.runtime.energy_live import EnergySample, LiveEnergy
 
 APPLIED, CLEARED = 0, 1
 
@@ -45,6 +46,7 @@ class StepOutput:
     t: float
     events: list[PlantEvent] = field(default_factory=list)
     samples: list[PmuSample] = field(default_factory=list)
+    energy: EnergySample | None = None  #: E(t) and E(t)/E(t0) after the step
 
 
 def fleet_configs(case, impairments: str | Path | dict | None = None) -> list[PmuConfig]:
@@ -87,6 +89,7 @@ class PlantRunner:
         self._T = FEATURES.window_s(self._f0)
         self._angles: deque[tuple[float, np.ndarray]] = deque()
         self._spans: list[tuple[float, float]] = []  # (t_clear, end of y02's span) per fault
+        self.energy = LiveEnergy(engine.machine_H, self._f0)
         self._update_truth()
 
     @property
@@ -119,6 +122,7 @@ class PlantRunner:
         """The true quantities now; a PMU's frequency is its estimate from the bus angle now and
         one estimator window ago (tac.grid.features.pmu_frequency, the feature's definition)."""
         m = self.engine.measure()
+        self._speed = m.machine_speed
         va = np.array([m.bus_va[b] for b in self._buses], float)
         self._angles.append((m.t, va))
         while len(self._angles) > 2 and self._angles[1][0] <= m.t - self._T - 1e-9:
@@ -165,10 +169,13 @@ class PlantRunner:
                     ev = PlantEvent(eid, kind, f.bus, tk, f)
                     out.events.append(ev)
                     self.events.append(ev)
+                    if kind == CLEARED:
+                        self.energy.cleared(tk)
             if (eid, CLEARED) in self._announced:
                 self._faults.remove((eid, f))
         self.fleet.step(self.t, self._truth)
         out.samples = self.fleet.deliver(self.t)
+        out.energy = self.energy.update(self.t, self._speed)
         return out
 
     # -- results -----------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""The live view: the running graph served to Foxglove over its WebSocket protocol."""
