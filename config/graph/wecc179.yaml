@@ -21,3 +21,7 @@ nodes:
     executable: ibr_agent
     params: config/nodes/wecc179.yaml
     for_each_dc: true
+  # optional: the live view in Foxglove (tac view; `tac demo --view` adds it), on ws://127.0.0.1:8765
+  # - package: tac_view
+  #   executable: view
+  #   params: config/nodes/wecc179.yaml

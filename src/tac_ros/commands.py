@@ -64,6 +64,7 @@ def _register_demo(cli) -> None:
         param_cli,
         topic_cli,
     )
+    from tac_ros.view import cli as view_cli
 
     bench_graph.register(cli)
     experiment_delay.register(cli)
@@ -74,3 +75,4 @@ def _register_demo(cli) -> None:
     fault_cli.register(cli)
     param_cli.register(cli)
     topic_cli.register(cli)
+    view_cli.register(cli)

@@ -78,6 +78,18 @@ def plant_engine(spec) -> str:
     return "andes"
 
 
+def with_view(spec, port: int):
+    """The graph with the live view (tac_view view on ``port``) added, unless it has one."""
+    from tac_ros.graph import GraphNode
+
+    if any(n.executable == "view" for n in spec.nodes):
+        return spec
+    params = next((n.params for n in spec.nodes if n.params), "")
+    node = GraphNode(package="tac_view", executable="view", params=params,
+                     overrides={"port": port})
+    return spec.model_copy(update={"nodes": [*spec.nodes, node]})
+
+
 def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon: float,
                     rtf: float, timeout: float, verbose: bool = False, extra=None) -> dict:
     """One closed-loop run of the graph (separate processes, sim time) with a bag; returns the
@@ -139,6 +151,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"TAC demo: case {case.case_id}, fault at bus {fault_bus} (t={case.spec.t_fault}s, "
           f"cleared after {case.spec.t_clear - case.spec.t_fault:.3f}s), horizon {args.horizon}s,"
           f" graph {graph.relative_to(root) if graph.is_relative_to(root) else graph}")
+    if args.view:
+        from tac_ros.view.bridge import url
+        from tac_ros.view.cli import connect_hint
+        from tac_ros.view.layout import layout_path
+
+        spec = with_view(spec, args.view_port)
+        print(connect_hint(url("127.0.0.1", args.view_port), layout_path(case.case_id)),
+              flush=True)
     r = run_closed_loop(spec, graph, case, out, fault_bus, args.horizon, args.real_time_factor,
                         args.timeout, args.verbose,
                         extra={"coordinator": {"model": str(model_dir.resolve())}})
@@ -189,3 +209,6 @@ def register(cli) -> None:
     p.add_argument("--out", help="output folder (default runs/demo/<case>)")
     p.add_argument("--timeout", type=float, default=900.0, help="wall seconds")
     p.add_argument("--verbose", action="store_true", help="show the nodes' logs")
+    p.add_argument("--view", action="store_true", help="also start the live view (tac view) "
+                   "and print the address to open in Foxglove")
+    p.add_argument("--view-port", type=int, default=8765, help="its port (default 8765)")

@@ -17,7 +17,8 @@ from tac_ros.params import PARAMS_BY_EXECUTABLE
 pytestmark = pytest.mark.ros
 
 EXECUTABLES = [("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor"),
-               ("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent")]
+               ("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent"),
+               ("tac_view", "view")]
 
 
 def _tac(*args, **kw):
@@ -47,7 +48,8 @@ def test_executable_starts_is_seen_and_stops(ros, repo, tac_keys, package, execu
     params = repo / "config" / "nodes" / "kundur.yaml"
     ns = "/probe/ibr/dc6" if executable == "ibr_agent" else "/probe"
     extra = {"ibr_agent": ["-p", "dc_id:=dc6", "-p", f"verify_key:={tac_keys.public}"],
-             "coordinator": ["-p", f"signing_key:={tac_keys.private}"]}.get(executable, [])
+             "coordinator": ["-p", f"signing_key:={tac_keys.private}"],
+             "view": ["-p", "port:=0"]}.get(executable, [])  # any free port
     proc = subprocess.Popen(
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
              "-r", f"__ns:={ns}", *extra),

@@ -11,7 +11,7 @@ from tac.errors import ConfigError
 from tac_ros.params import PARAMS_BY_EXECUTABLE, describe, load_params_file, params_file_values
 
 NODES = {"grid_sim": "/grid_sim", "supervisor": "/supervisor", "coordinator": "/coordinator",
-         "ibr_agent": "/ibr/dc6/ibr_agent"}
+         "ibr_agent": "/ibr/dc6/ibr_agent", "view": "/view"}
 
 
 @pytest.mark.parametrize("case", ["kundur", "wecc179"])
@@ -21,8 +21,9 @@ def test_shipped_case_file_gives_every_node_its_full_parameters(repo, case, exec
     model = PARAMS_BY_EXECUTABLE[executable]
     params = load_params_file(path, model, NODES[executable])
     raw = params_file_values(path, NODES[executable])
-    assert set(raw) - {"use_sim_time"} == set(describe(model)) - {"dc_id"}  # dc_id: per agent
-    assert params.case == case
+    shared = {"case"} - set(describe(model))  # the graph's case, for nodes that have one
+    assert set(raw) - {"use_sim_time"} - shared == set(describe(model)) - {"dc_id"}  # dc_id: per agent
+    assert getattr(params, "case", case) == case  # the view has no case: it serves any graph
     assert raw["use_sim_time"] is (executable != "grid_sim")
     doc = yaml.safe_load(path.read_text())
     assert [k for k, s in doc.items() if "case" in s["ros__parameters"]] == ["/**"]  # one place

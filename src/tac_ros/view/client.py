@@ -49,7 +49,7 @@ class FoxgloveClient:
         while True:
             try:
                 self.ws = connect(self.url, subprotocols=list(SUBPROTOCOLS),
-                                  open_timeout=self.timeout, max_size=None)
+                                  open_timeout=self.timeout, max_size=None).__enter__()
                 return self
             except ConnectionRefusedError:
                 if time.monotonic() >= end:
