@@ -64,6 +64,7 @@ def _register_demo(cli) -> None:
         param_cli,
         topic_cli,
     )
+    from tac_ros.view import bench as view_bench
     from tac_ros.view import cli as view_cli
 
     bench_graph.register(cli)
@@ -76,3 +77,4 @@ def _register_demo(cli) -> None:
     param_cli.register(cli)
     topic_cli.register(cli)
     view_cli.register(cli)
+    view_bench.register(cli)

@@ -2,7 +2,7 @@
 ``grid/energy`` for a live view; offline plots normalise the same way, tac.experiments.report).
 
 t0 is the last fault clearing (the protection signal); E(t0) is the energy of the first plant
-measurement at or after it (exact where the clearing falls on a step, as on Kundur's 1/60 s grid).
+measurement at or after it (exact where the clearing falls on a step; else up to one step later).
 Before any clearing, and at an E(t0) of zero, the ratio is NaN (plots leave a gap).
 """
 
