@@ -8,7 +8,8 @@ from the two message kinds decoded here (one decision per event, a few DcStatus 
 
 Not slowing the graph: subscriptions are best effort (the decision: reliable, transient local,
 keep-last 10, so a late viewer still gets it), so a busy viewer loses messages instead of
-holding up a publisher; a message is logged only while a client subscribes to its channel; the
+holding up a publisher; a topic is subscribed only once a client subscribes to its channel
+(:meth:`FoxgloveBridge.sync`; the decision always), and a message logged only while one does; the
 SDK queues at most ``backlog`` messages per client and drops the oldest (a slow client never
 grows memory). Log times are the node's clock (sim time), and the server advertises the sim
 time (Foxglove's ``time`` capability), so a live view and a bag of the run line up.
@@ -32,7 +33,7 @@ if TYPE_CHECKING:
 
 SERVER_NAME = "tac view"
 PREFIXES = ("grid", "supervisor", "coordinator", topics.AGENTS)  #: relative to the graph's ns
-DERIVED_FROM = {"tac_msgs/msg/CoordinationDecision", "tac_msgs/msg/DcStatus"}
+SYNC_PERIOD_S = 0.2  #: how soon a topic is subscribed after a client subscribes to its channel
 
 
 def check_bind(host: str, allow_remote: bool) -> None:
@@ -71,6 +72,7 @@ class FoxgloveBridge:
         self._latest: dict[int, bytes | dict] = {}  #: per channel: what a late subscriber gets
         self.channels: dict[str, object] = {}
         self._subs = []
+        self._pending: dict[str, tuple] = {}  #: topics advertised, not yet subscribed
         self._dc_state: dict[str, tuple[dict, float]] = {}
         self._t_sent = -1
         ns = node.get_namespace()
@@ -89,6 +91,7 @@ class FoxgloveBridge:
                                          context=self.ctx)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = node.create_timer(params.discover_period_s, self.discover, clock=steady)
+        self._sync_timer = node.create_timer(SYNC_PERIOD_S, self.sync, clock=steady)
         self._diag_timer = node.create_timer(params.diagnostics_period_s, self.report,
                                              clock=steady)
         self._t_report, self._n_report = time.monotonic(), 0
@@ -115,6 +118,9 @@ class FoxgloveBridge:
             self.prefixes)
 
     def discover(self) -> None:
+        """Advertise a channel for every new topic of the graph; what is subscribed at once is
+        the decision only (rare, latched: a late client gets the last one); the rest waits for
+        a client (:meth:`sync`)."""
         import foxglove
 
         from tac_ros.bag import message_class
@@ -134,8 +140,30 @@ class FoxgloveBridge:
                 continue
             ch = foxglove.Channel(name, schema=schema, message_encoding="cdr", context=self.ctx)
             self.channels[name] = ch
-            self._subs.append(self.node.create_subscription(
-                cls, name, self._handler(name, typ, ch), _qos(name), raw=True))
+            watchers = [ch]
+            if typ == "tac_msgs/msg/DcStatus" and name.endswith("/status"):
+                derived = topics.view_dc(name.rsplit("/", 2)[-2])
+                self.channels[derived] = foxglove.Channel(derived, schema=_json_schema("dc"),
+                                                          context=self.ctx)
+                watchers.append(self.channels[derived])
+            elif typ == "tac_msgs/msg/CoordinationDecision":
+                watchers = []  # always subscribed
+            self._pending[name] = (cls, self._handler(name, typ, ch), watchers)
+        self.sync()
+
+    def sync(self) -> None:
+        """Subscribe to a topic once a client subscribes to its channel (or its derived one;
+        /clock: to any channel), so an unwatched view costs the graph nothing. A subscription,
+        once made, stays (tearing it down under the executor could race its queued events)."""
+        for name, (cls, handler, watchers) in list(self._pending.items()):
+            if name == self.clock_topic:
+                wanted = self.subscribed > 0
+            else:
+                wanted = not watchers or any(c.has_sinks() for c in watchers)
+            if wanted:
+                del self._pending[name]
+                self._subs.append(self.node.create_subscription(
+                    cls, name, handler, _qos(name), raw=True))
 
     def _handler(self, name: str, typ: str, ch):
         if name == self.clock_topic:
@@ -190,8 +218,6 @@ class FoxgloveBridge:
         self.node.get_logger().info(summary["text"])
 
     def _on_status(self, ch, dc: str, data: bytes) -> None:
-        import foxglove
-
         from tac_msgs.msg import DcStatus
         from tac_ros.view.derived import dc_on_off
 
@@ -202,11 +228,7 @@ class FoxgloveBridge:
         state, why = dc_on_off(msg, dc)
         if why is not None:
             return self.diag.dropped_message(ch.topic(), why)
-        name = topics.view_dc(dc)
-        if name not in self.channels:
-            self.channels[name] = foxglove.Channel(name, schema=_json_schema("dc"),
-                                                   context=self.ctx)
-        out = self.channels[name]
+        out = self.channels[topics.view_dc(dc)]
         last, t_last = self._dc_state.get(dc, (None, 0.0))
         now = time.monotonic()
         if state != last or now - t_last >= 1.0:  # on change, else at most 1 Hz
@@ -225,7 +247,7 @@ class FoxgloveBridge:
             "forwarded_total": self.forwarded, "forwarded_per_s": f"{rate:.1f}"})
 
     def close(self) -> None:
-        for t in (self._timer, self._diag_timer):
+        for t in (self._timer, self._sync_timer, self._diag_timer):
             self.node.destroy_timer(t)
         for s in self._subs:
             self.node.destroy_subscription(s)
