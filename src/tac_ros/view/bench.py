@@ -2,7 +2,7 @@
 the view, with it and no client, with it and a client (tac_ros.view.client) subscribed to every
 channel. Per run: the plant's real-time factor (its own figure), each process's CPU over the
 stepping (from the first /clock to the horizon, psutil), the view's share, and the messages per
-second the client received."""
+second the client received, and this process's CPU (the client's and a /clock subscriber's)."""
 
 from __future__ import annotations
 
@@ -79,6 +79,7 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
     cpu0: dict[str, float] = {}
     with ProcessGroup(processes(spec, str(graph), over), quiet=True) as group:
         procs = {r.node.label: psutil.Process(r.popen.pid) for r in group.runs}
+        me = psutil.Process()  # this process: the client thread (and a /clock subscriber)
         if client is not None:
             client.start()
         end, why, n0 = time.monotonic() + timeout, "", 0
@@ -88,10 +89,12 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
             ex.spin_once(timeout_sec=0.01)
             if len(ticks) > 1 and not cpu0:  # the plant steps: start the CPU window
                 cpu0 = {k: sum(p.cpu_times()[:2]) for k, p in procs.items()}
+                me0 = sum(me.cpu_times()[:2])
                 t0, n0 = time.monotonic(), client.count if client else 0
         wall = time.monotonic() - t0 if cpu0 else float("nan")
         cpu = {k: (sum(p.cpu_times()[:2]) - cpu0.get(k, 0.0)) / wall for k, p in procs.items()}
         received = (client.count - n0) if client else 0
+        bench_cpu = (sum(me.cpu_times()[:2]) - me0) / wall if cpu0 else float("nan")
         if client is not None:
             client.stop.set()
         group.stop()
@@ -105,7 +108,7 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
     view = next((v for k, v in cpu.items() if k.startswith("view")), 0.0)
     return {"mode": mode, "rtf": summary["real_time_factor"], "wall_s": wall,
             "cpu": cpu, "view_cpu": view, "graph_cpu": sum(cpu.values()),
-            "client_msgs_per_s": received / wall if client else 0.0}
+            "client_msgs_per_s": received / wall if client else 0.0, "bench_cpu": bench_cpu}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,11 +121,12 @@ def run(args: argparse.Namespace) -> int:
           f"{load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
     rows = [one_run(graph, m, args.horizon, args.real_time_factor, args.timeout) for m in MODES]
     print(f"{'run':18s} {'plant RTF':>9s} {'view CPU':>9s} {'graph CPU':>10s} {'view share':>10s}"
-          f" {'client msg/s':>12s}")
+          f" {'client msg/s':>12s} {'bench CPU':>9s}")
     for r in rows:
         share = r["view_cpu"] / r["graph_cpu"] if r["graph_cpu"] > 0 else 0.0
         print(f"{r['mode']:18s} {r['rtf']:9.3f} {100 * r['view_cpu']:8.1f}% "
-              f"{100 * r['graph_cpu']:9.1f}% {100 * share:9.1f}% {r['client_msgs_per_s']:12.0f}")
+              f"{100 * r['graph_cpu']:9.1f}% {100 * share:9.1f}% {r['client_msgs_per_s']:12.0f} "
+              f"{100 * r['bench_cpu']:8.1f}%")
     base = rows[0]["rtf"]
     print(f"view case={args.case} rtf_noview={base:.3f} rtf_view={rows[1]['rtf']:.3f} "
           f"rtf_client={rows[2]['rtf']:.3f} view_cpu_client={100 * rows[2]['view_cpu']:.1f}% "
