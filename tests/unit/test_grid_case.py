@@ -67,7 +67,7 @@ def test_hash_is_content_based(tmp_path, kundur_raw):
     (lambda r: r["dcs"][0].update(ibr="nope"), "dcs\\[dc6\\].ibr: 'nope' is not an IBR"),
     (lambda r: r["dcs"][1].pop("bus2"), "input 'diff' needs bus2"),
     (lambda r: r.update(base_oc="OC99"), "base_oc: 'OC99' not in operating_conditions"),
-    (lambda r: r["dcs"][0].update(K=-1), "dcs.0.K: Input should be greater than 0"),
+    (lambda r: r["dcs"][0].update(K=0), "DC dc6: K must not be 0"),
     (lambda r: r.update(t_switch=1.0), "timing"),
 ])
 def test_schema_errors_name_the_key(tmp_path, kundur_raw, mutate, match):
