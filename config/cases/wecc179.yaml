@@ -36,7 +36,7 @@ ibrs:
   - {id: w118, bus: 118, p_mw: 800}    # TEVATR (S. California)
   - {id: w15,  bus: 15,  p_mw: 900}    # PALOVRDE (Arizona)
   - {id: w75,  bus: 75,  p_mw: 800}    # JOHN DAY (Pacific NW)
-dc_design: frequency-gain   # `tac design dcs` writes other designs; `--case wecc179@<design>` selects one
+dc_design: residue   # `tac design dcs` writes other designs; `--case wecc179@<design>` selects one
 dcs:   # the DC sites; their tuning is the DC design (config/cases/dc_designs/wecc179/<dc_design>.yaml)
   - {id: dc63, ibr: w63}
   - {id: dc79, ibr: w79}

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tac.experiments.compare import counterfactuals
     from tac.grid import Fault, load_case
-    from tac_ros.demo import run_closed_loop
+    from tac_ros.demo import plant_engine, run_closed_loop
     from tac_ros.graph import load_graph
     from tac_ros.params import latency
 
@@ -83,17 +83,19 @@ def run(args: argparse.Namespace) -> int:
                   f"{rows[-1]['applied_at']}", flush=True)
     fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
     chosen = next((r["q"] for r in rows if r["q"]), [0] * len(case.dc_ids))
-    ref = counterfactuals(case, None, fault, chosen, case.spec.t_clear, exp.horizon_s)
-    S_none, S_fixed = ref[0].S, ref[1].S
-    _plot(out / "delay_energy.png", traces, ref[:2], case.case_id, fault_bus)
-    _bars(out / "delay_ta.png", rows, S_none, S_fixed)
+    ref = counterfactuals(case, None, fault, chosen, case.spec.t_clear, exp.horizon_s,
+                          engine=plant_engine(spec), fixed_pre=True)
+    base = {"none": ref[0].S, "fixed": ref[1].S, "fixed_pre": ref[-1].S}
+    _plot(out / "delay_energy.png", traces, [ref[0], ref[1], ref[-1]], case.case_id, fault_bus)
+    _bars(out / "delay_ta.png", rows, base)
     spread = _reproducibility(rows)
     same_steps = _same_q_logs(rows)
-    _write(out / "README.md", exp, cfg_path, case, fault_bus, rows, S_none, S_fixed, spread,
+    _write(out / "README.md", exp, cfg_path, case, fault_bus, rows, base, spread,
            same_steps, time.monotonic() - wall0)
     worst = max(spread.values()) if spread else float("nan")
     print(f"wrote {out / 'README.md'}")
-    print(f"delay runs={len(rows)} S_nodc={S_none:.5g} S_fixed={S_fixed:.5g} "
+    print(f"delay runs={len(rows)} S_nodc={base['none']:.5g} S_fixed={base['fixed']:.5g} "
+          f"S_fixed_pre={base['fixed_pre']:.5g} "
           f"max_repeat_spread_pct={worst:.3f} "
           f"identical_q_logs={sum(same_steps.values())}/{len(same_steps)}")
     return 0
@@ -145,7 +147,7 @@ def _plot(path, traces, refs, case_id, bus):
     plt.close(fig)
 
 
-def _bars(path, rows, S_none, S_fixed):
+def _bars(path, rows, base: dict[str, float]):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -155,8 +157,11 @@ def _bars(path, rows, S_none, S_fixed):
     S = [np.mean([r["S"] for r in rows if r["delay"] == n]) for n in names]
     fig, ax = plt.subplots(figsize=(7, 3.8), dpi=110)
     ax.bar(names, S, color="tab:green", label="DIC (closed loop)")
-    ax.axhline(S_none, color="tab:red", ls="--", label=f"no DC {S_none:.4g}")
-    ax.axhline(S_fixed, color="tab:blue", ls=":", label=f"fixed set {S_fixed:.4g}")
+    ax.axhline(base["none"], color="tab:red", ls="--", label=f"no DC {base['none']:.4g}")
+    ax.axhline(base["fixed"], color="tab:blue", ls=":",
+               label=f"fixed set switched at clearing {base['fixed']:.4g}")
+    ax.axhline(base["fixed_pre"], color="tab:purple", ls="-.",
+               label=f"fixed set on before the fault {base['fixed_pre']:.4g}")
     ax.set_ylabel("Total Action")
     ax.set_xlabel("total delay tau_b")
     ax.legend(fontsize=8)
@@ -165,7 +170,7 @@ def _bars(path, rows, S_none, S_fixed):
     plt.close(fig)
 
 
-def _write(path, exp, cfg_path, case, bus, rows, S_none, S_fixed, spread, same_steps, wall):
+def _write(path, exp, cfg_path, case, bus, rows, base, spread, same_steps, wall):
     mode = ("**lockstep on**: the plant waits, after each step, for the supervisor's, the "
             "coordinator's and every agent's ack, so a command is applied at exactly the first "
             "plant step at or after its due time (`tac.runtime.lockstep`); the real-time factor "
@@ -178,19 +183,23 @@ def _write(path, exp, cfg_path, case, bus, rows, S_none, S_fixed, spread, same_s
              f"{exp.repeats} repeat(s), {wall:.0f} s wall in all). The delay is the agents' "
              "injected command latency in sim time, on top of the supervisor's lag time and the "
              f"graph's own latency; {mode}.", "",
-             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set |"
-             " wall (s) |",
-             "|---|---:|---|---:|---:|---:|---:|---:|"]
+             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set at "
+             "clearing | vs fixed set on before the fault | wall (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         q = "".join(map(str, r["q"])) if r["q"] else "-"
         at = f"{r['applied_at']:.3f}" if r["applied_at"] is not None else "never"
         dropped = (r.get("lockstep") or {}).get("dropped")
         note = f" (lockstep dropped {', '.join(dropped)})" if dropped else ""
         lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {at}{note} | {r['S']:.5g} | "
-                     f"{100 * (1 - r['S'] / S_none):.1f} % | {100 * (1 - r['S'] / S_fixed):.1f} % |"
-                     f" {r['wall_s']:.0f} |")
-    lines += ["", f"No DC: S = {S_none:.5g}; fixed set ({', '.join(case.spec.fixed_set) or 'none'}"
-              f"), always on: S = {S_fixed:.5g}.", ""]
+                     + " | ".join(f"{100 * (1 - r['S'] / base[k]):.1f} %"
+                                  for k in ("none", "fixed", "fixed_pre")) +
+                     f" | {r['wall_s']:.0f} |")
+    fixed = ", ".join(case.spec.fixed_set) or "none"
+    lines += ["", f"No DC: S = {base['none']:.5g}; fixed set ({fixed}) switched at fault "
+              f"clearing: S = {base['fixed']:.5g}; the same fixed set on from before the fault (as "
+              f"deployed in practice): S = {base['fixed_pre']:.5g}. Each simulated on the plant's "
+              "own stepping path (tac.experiments.compare.counterfactuals).", ""]
     if spread:
         lines.append("Repeat spread (max-min)/min of S per delay: " +
                      ", ".join(f"{k}: {v:.3f} %" for k, v in spread.items()) +

@@ -62,3 +62,15 @@ def test_bad_design_overlays_are_refused_with_the_reason(tmp_path, monkeypatch):
     over.write_text(text.replace("K: 6000,", "K: 0,", 1))
     with pytest.raises(ConfigError, match="with DC design .*K must not be 0"):
         load_case("wecc179", check_network=False)
+
+
+def test_a_data_set_records_the_dc_design_it_was_made_with():
+    from tac.data.generate import make_meta
+
+    a = make_meta(load_case("wecc179@frequency-gain", check_network=False), 2.55, 20.0)
+    b = make_meta(load_case("wecc179@residue", check_network=False), 2.55, 20.0)
+    assert a.dc_design == "frequency-gain" and a.case_name == "wecc179@frequency-gain"
+    assert load_case(b.case_name, check_network=False).hash == b.case_hash
+    assert not a.compatible(b)  # other tuning, other hash
+    old = a.model_copy(update={"dc_design": ""})  # a set made before the field existed
+    assert old.compatible(a) and old.case_name == "wecc179"

@@ -228,3 +228,51 @@ def test_every_section_module_has_title_run_and_render():
     for key in SECTIONS:
         mod = section(key)
         assert mod.TITLE and callable(mod.run) and callable(mod.render), key
+
+
+def test_delay_summary_has_the_deployed_fixed_set_row():
+    from tac.experiments.paper.e_delay import ROWS, _summary, render
+
+    rows = [{"oc": "OC2", "fault_bus": b, "dic": 3, "S_none": 1.0, "S_fixed": 0.8,
+             "S_fixed_pre": sp, "S_dic_t_switch": 0.7, "S_dic": {"0.5": sd}, "S_loss": 1.0}
+            for b, sp, sd in ((5, 0.6, 0.7), (6, 0.9, 0.7))]
+    s = _summary(rows, [0.5])
+    assert s["fixed_pre"]["mean_vs_fixed_pct"] == pytest.approx(100 * (0.25 - 0.125) / 2)
+    assert s["0.5"]["worse_than_fixed_pre"] == 1 and s["0.5"]["worse_than_fixed"] == 0
+    assert s["loss"]["worse_than_fixed_pre"] == 2
+    text = "\n".join(render({"t_clear": 2.05, "t_switch": 2.55, "rows": rows, "summary": s,
+                             "taus": [0.5]}, {"case": "kundur"}))
+    assert ROWS["fixed_pre"] in text
+
+
+def test_learning_curve_on_a_separate_data_set_with_a_count_of_test_ocs(tmp_path):
+    run_paper(_cfg(tmp_path, sections="d", lc_epochs=2, lc_counts="2", lc_test_ocs="2",
+                   lc_data=str(DATA)))
+    d = _load(tmp_path, "d")
+    assert len(d["test_ocs"]) == 2 and d["data"] == str(DATA)
+    with pytest.raises(ConfigError, match="--lc-test-ocs 99"):
+        run_paper(_cfg(tmp_path, sections="d", lc_test_ocs="99"))
+
+
+def test_designs_section_puts_other_reports_beside_this_one(report_af, tmp_path):
+    """h: this plant's summary from section a, a held-out model's metrics, other reports."""
+    out = tmp_path / "this"
+    shutil.copytree(report_af, out)
+    other = tmp_path / "other"
+    (other / "results").mkdir(parents=True)
+    h_other = {"design": "other-design", "case": "kundur@x", "case_hash": "0" * 64,
+               "data": "d", "model": "m", "base_oc": "OC2",
+               "summary_all": {**_load(report_af, "a")["summary_all"], "mean_red_DIC": 12.5},
+               "paper_faults": {}, "fixed_pre": None, "heldout": None}
+    (other / "results" / "h.json").write_text(json.dumps(h_other))
+    with pytest.raises(ConfigError, match="none of its test events"):  # trained on every event
+        run_paper(_cfg(out, sections="h", heldout_model=str(MODEL)))
+    run_paper(_cfg(out, sections="h", compare=f"{other},{tmp_path / 'missing'}"))
+    h = _load(out, "h")
+    assert h["heldout"] is None
+    assert h["summary_all"] == _load(report_af, "a")["summary_all"]
+    text = (out / "README.md").read_text()
+    assert "`other-design`" in text and "+12.5 %" in text and "no `results/h.json`" in text
+    assert (out / "h_designs.png").is_file()
+    with pytest.raises(ConfigError, match="needs section a"):
+        run_paper(_cfg(tmp_path / "empty", sections="h"))

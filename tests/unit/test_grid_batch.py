@@ -186,3 +186,27 @@ def test_cuda_path_matches_cpu(plant):
     gpu_plant = BatchPlant.build(plant.case, plant.oc, device="cuda", andes_engine=plant.andes)
     gpu = run_events(gpu_plant, [f], combos, t_end=3.0)[0]
     assert gpu.ok.all() and np.allclose(gpu.S, cpu.S, rtol=1e-9)
+
+
+def test_a_combination_on_before_the_fault(plant):
+    """pre_combo: DCs in service from t = 0 (a fixed set as deployed); all off = the default."""
+    c = all_combos(3)
+    off = run_events(plant, [8], c[[7]], t_end=6.0)[0]
+    zero = run_events(plant, [8], c[[7]], t_end=6.0, pre_combo=c[0])[0]
+    pre = run_events(plant, [8], c[[7]], t_end=6.0, pre_combo=c[7])[0]
+    assert zero.S[0] == pytest.approx(off.S[0], rel=1e-12)
+    assert np.isfinite(pre.S[0]) and pre.S[0] != pytest.approx(off.S[0], rel=1e-6)
+    assert np.isfinite(pre.y02).all()
+
+
+def test_counterfactuals_add_the_fixed_set_on_before_the_fault():
+    from tac.experiments.compare import counterfactuals
+    from tac.grid.case import load_case
+
+    case = load_case("kundur")
+    fault = Fault(8, case.spec.t_fault, case.spec.t_clear)
+    ref = counterfactuals(case, None, fault, [1, 1, 1], case.spec.t_clear, 5.0, engine="batch",
+                          fixed_pre=True)
+    assert [r.name for r in ref][-1] == "fixed set, on before the fault"
+    assert (ref[-1].q == ref[1].q).all()
+    assert np.isfinite(ref[-1].S) and ref[-1].S != pytest.approx(ref[1].S, rel=1e-6)

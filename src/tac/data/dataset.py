@@ -37,6 +37,9 @@ class DatasetMeta(BaseModel):
     schema_version: int = SCHEMA_VERSION
     case_id: str
     case_hash: str
+    # the DC design overlay the plant was loaded with ("" = the tuning in the case file, or a set
+    # made before the field existed); :attr:`case_name` is what load_case takes
+    dc_design: str = ""
     dc_ids: list[str]
     tie_lines: list[str]  # feature order of y01, e.g. "6-7"
     gen_buses: list[int]  # feature order of y02
@@ -54,12 +57,17 @@ class DatasetMeta(BaseModel):
     created: str = ""
 
     @property
+    def case_name(self) -> str:
+        """``case_id`` or ``case_id@dc_design``: the case (and DC design) this set was made on."""
+        return f"{self.case_id}@{self.dc_design}" if self.dc_design else self.case_id
+
+    @property
     def feature_names(self) -> list[str]:
         return [f"p_tl[{t}]" for t in self.tie_lines] + [f"dw_sg[{b}]" for b in self.gen_buses]
 
     def compatible(self, other: DatasetMeta) -> bool:
-        a = self.model_dump(exclude={"created", "versions", "engine"})
-        b = other.model_dump(exclude={"created", "versions", "engine"})
+        a = self.model_dump(exclude={"created", "versions", "engine", "dc_design"})
+        b = other.model_dump(exclude={"created", "versions", "engine", "dc_design"})
         return a == b
 
 

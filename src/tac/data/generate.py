@@ -68,6 +68,7 @@ def make_meta(case: Case, t_switch: float, t_end: float, engine: str = "andes") 
     return DatasetMeta(
         case_id=case.case_id,
         case_hash=case.hash,
+        dc_design=case.design or "",
         dc_ids=case.dc_ids,
         tie_lines=case.tie_lines,
         gen_buses=case.gen_buses,

@@ -26,10 +26,12 @@ def fixed_set(case) -> np.ndarray:
 
 
 def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: float,
-                    best: bool = False, engine: str = "andes") -> list[SchemeResult]:
+                    best: bool = False, engine: str = "andes",
+                    fixed_pre: bool = False) -> list[SchemeResult]:
     """S and E(t) of no DC, the fixed set and `chosen`, switched at `t_switch`, each simulated
     on the graph plant's stepping path (tac.runtime.plant.simulate_scheme); with `best`, every
-    combination is simulated and the best one added."""
+    combination is simulated and the best one added; with `fixed_pre`, the fixed set on from
+    t = 0 (as deployed, before the fault) is added last."""
     from tac.grid import all_combos, make_engine
     from tac.runtime.plant import simulate_scheme
 
@@ -39,10 +41,10 @@ def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: floa
     engine = make_engine(engine, case, oc)  # the graph plant's engine
     cache: dict[tuple, SchemeResult] = {}
 
-    def run(name, q):
-        key = tuple(int(v) for v in q)
+    def run(name, q, t_sw=t_switch):
+        key = (tuple(int(v) for v in q), t_sw)
         if key not in cache:
-            r = simulate_scheme(case, engine, fault, q, t_switch, t_end)
+            r = simulate_scheme(case, engine, fault, q, t_sw, t_end)
             cache[key] = SchemeResult(name, np.asarray(q, np.uint8), r["S"], r["t"], r["E"])
         c = cache[key]
         return SchemeResult(name, c.q, c.S, c.t, c.E)
@@ -51,4 +53,6 @@ def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: floa
     if best:
         allr = [run("best combination", q) for q in all_combos(n_c)]
         out.append(min(allr, key=lambda s: s.S))
+    if fixed_pre:
+        out.append(run("fixed set, on before the fault", fixed_set(case), 0.0))
     return out

@@ -15,8 +15,9 @@ def _paper(args: argparse.Namespace) -> int:
         mbc=not args.no_mbc, mbc_ocs=args.mbc_ocs, faults_a=args.faults_a, cases_b=args.cases_b,
         gen_faults=args.gen_faults, gen_ocs=args.gen_ocs, gen_train_faults=args.gen_train_faults,
         lc_epochs=args.lc_epochs, lc_counts=args.lc_counts, lc_test_ocs=args.lc_test_ocs,
+        lc_data=args.lc_data,
         delays=args.delays, delay_ocs=args.delay_ocs, n_decide=args.n_decide, seed=args.seed,
-        progress=not args.quiet,
+        heldout_model=args.heldout_model, compare=args.compare, progress=not args.quiet,
     )
     path = run_paper(cfg)
     print(f"report: {path}")
@@ -35,10 +36,16 @@ def register(cli) -> None:
     p.add_argument("--sections", default=",".join(SECTIONS),
                    help="comma list of sections to (re)compute: a TA per scheme, b case studies, "
                         "c unseen faults, d learning curve, e delays, f decision time, "
-                        "g differences (default all)")
+                        "g differences, h DC designs side by side (default all)")
     p.add_argument("--no-mbc", action="store_true", help="skip the model-based baseline (slow)")
-    p.add_argument("--mbc-ocs", default="base",
-                   help="OCs whose events get an MBC pick: base | all | OC1,OC2 (default base)")
+    p.add_argument("--mbc-ocs", default="all",
+                   help="OCs whose events get an MBC pick: base | all | OC1,OC2 (default all)")
+    p.add_argument("--heldout-model", default="",
+                   help="section h: a model trained without some OCs, scored on them (default "
+                        "models/wecc179/eval/ocs-OC6-OC10/structured-ens5 on wecc179)")
+    p.add_argument("--compare", default="",
+                   help="section h: other paper reports (other DC designs) to put beside this "
+                        "one, comma separated")
     p.add_argument("--faults-a", default="",
                    help="the headline faults of section a (default 157,69 on wecc179)")
     p.add_argument("--cases-b", default="",
@@ -52,7 +59,12 @@ def register(cli) -> None:
     p.add_argument("--lc-epochs", type=int, default=60,
                    help="epochs of the small models of sections c and d (default 60)")
     p.add_argument("--lc-counts", default="", help="training-OC counts (default 2,4,...,all)")
-    p.add_argument("--lc-test-ocs", default="", help="held-out OCs (default a seeded quarter)")
+    p.add_argument("--lc-test-ocs", default="",
+                   help="held-out OCs of section d: names, or a count of seeded picks (default a "
+                        "seeded quarter)")
+    p.add_argument("--lc-data", default="",
+                   help="section d's data set (default --data), e.g. sampled OCs from "
+                        "`tac data generate --random-ocs N` on the same plant")
     p.add_argument("--delays", default=",".join(f"{d:g}" for d in DELAYS),
                    help="delays after fault clearing, s (default 0.149,0.5,1,2)")
     p.add_argument("--delay-ocs", default="base", help="OCs for section e: base | all | list")

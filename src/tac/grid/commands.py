@@ -36,8 +36,13 @@ def _validate(args: argparse.Namespace) -> int:
     from tac.grid.batch.validate import validate
 
     ocs = None if args.oc in (None, "") else args.oc.split(",")
-    checks = validate(args.case, ocs, _ints(args.faults), args.out or f"reports/engines/{args.case}",
-                      t_end=args.t_end, n_combos=args.combos, reference=args.reference)
+    out = args.out or f"reports/engines/{args.case}"
+    cmd = " ".join(["tac validate engines", f"--case {args.case}"]
+                   + [f"--{k.replace('_', '-')} {getattr(args, k)}"
+                      for k in ("oc", "faults", "combos", "t_end", "reference")
+                      if getattr(args, k) not in (None, "")] + [f"--out {out}"])
+    checks = validate(args.case, ocs, _ints(args.faults), out, t_end=args.t_end,
+                      n_combos=args.combos, reference=args.reference, command=cmd)
     bad = [c for c in checks if not c.passed]
     print(f"validate engines: {len(checks) - len(bad)}/{len(checks)} events pass")
     return 1 if bad else 0

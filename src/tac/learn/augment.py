@@ -39,7 +39,7 @@ class PmuAugmenter:
         self.y01 = table.y0[:, :n01]
         from tac.grid.case import load_case
 
-        f0 = load_case(table.meta.case_id, check_network=False).spec.f_nominal
+        f0 = load_case(table.meta.case_name, check_network=False).spec.f_nominal
         shifts = noise.shifts
         self.reports = np.stack([  # [E, n_shifts, n_reports, n_g + 1]
             np.stack([reports_from_angles(FEATURES, t_clear, f0, t, a[:, :-1], a[:, -1],

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from tac.combos import all_combos, combo_codes
-from tac.errors import ArtifactError
+from tac.errors import ArtifactError, TacError
 from tac.grid.algorithm1 import total_action_batch
 from tac.grid.fault import Fault
 from tac.mbc.decide import ModelBasedCoordinator
@@ -41,13 +41,15 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 def compare_with_dataset(data_dir, ocs=None, faults=None, statuses: bool = True,
                          progress: bool = True, **mbc_kw) -> list[dict]:
-    """Per event: simulated S of MBC's combination (TAS law and eq. 3 argmin) vs the best."""
+    """Per event: simulated S of MBC's combination (TAS law and eq. 3 argmin) vs the best.
+
+    An event MBC cannot decide (its ANDES run fails) gives a row with ``failed`` (the reason)."""
     from tac.data.dataset import Dataset
     from tac.grid.case import load_case
     from tac.grid.oc import OperatingCondition
 
     ds = Dataset.open(data_dir)
-    case = load_case(ds.meta.case_id)
+    case = load_case(ds.meta.case_name)
     if case.hash != ds.meta.case_hash:
         raise ArtifactError(f"{data_dir}: made for another version of case {case.case_id}")
     horizon = ds.meta.t_end - ds.meta.t_switch
@@ -68,7 +70,13 @@ def compare_with_dataset(data_dir, ocs=None, faults=None, statuses: bool = True,
             mbcs[name] = ModelBasedCoordinator(case, OperatingCondition.from_dict(ev.oc), **kw)
         mbc = mbcs[name]
         fault = Fault(**ev.fault)
-        d = mbc.decide(fault, statuses=statuses)
+        try:  # MBC's x0 comes from an ANDES run, which may fail one event: record why, go on
+            d = mbc.decide(fault, statuses=statuses)
+        except TacError as exc:
+            rows.append({"oc": name, "fault_bus": fault.bus, "failed": str(exc)})
+            if bar is not None:
+                bar.update(1)
+            continue
         codes = combo_codes(ev.combos)
         S_sim = np.full(2 ** len(case.dc_ids), np.nan)
         S_sim[codes] = np.where(ev.ok, ev.S, np.nan)

@@ -50,6 +50,9 @@ def run(ctx: Context) -> dict:
         "figures": [FIGURE],
     }
     res["summary_mbc_events"] = summarise([r for r in rows if "MBC" in r["codes"]])
+    asked = {ctx.event(o, f).event_id for o, f in mbc_keys} if cfg.mbc else set()
+    res["mbc_gaps"] = {e: ctx.mbc_rows.get(e, {}).get("failed", "not computed")
+                       for e in sorted(asked) if "mbc" not in ctx.mbc_rows.get(e, {})}
     _plot(ctx, res)
     return res
 
@@ -145,6 +148,12 @@ def render(res: dict, info: dict) -> list[str]:
                      ("held-out events of the model", res.get("summary_held_out"))):
         if s:
             L.append(_summary_line(title, s))
+    if res.get("mbc_gaps") is not None and res["mbc_ocs"] != "skipped":
+        gaps = res["mbc_gaps"]
+        n_mbc = res["summary_mbc_events"].get("n", 0) if res.get("summary_mbc_events") else 0
+        L.append(f"- MBC has a pick on {n_mbc} of {res['n_events']} events (asked for: OCs "
+                 f"`{res['mbc_ocs']}`)" + (": no gap." if not gaps else "; no pick at " + "; ".join(
+                     f"{e} ({why})" for e, why in gaps.items()) + "."))
     if res.get("model_split") == "none":
         L.append("- The model was trained on every event of this dataset (split `none`): these "
                  "are in-sample decisions; section c holds out whole faults.")

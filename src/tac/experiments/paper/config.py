@@ -10,12 +10,13 @@ from tac.errors import ConfigError
 # section key -> module of this package, in report order (see the package docstring)
 SECTION_MODULES = {"a": "a_schemes", "b": "b_cases", "c": "c_generalisation",
                    "d": "d_learning_curve", "e": "e_delay", "f": "f_decision_time",
-                   "g": "g_differences"}
+                   "g": "g_differences", "h": "h_designs"}
 SECTIONS = tuple(SECTION_MODULES)
 # per-case defaults: the paper's faults / cases exist only on WECC-179
 CASE_DEFAULTS = {
     "wecc179": {"faults_a": [157, 69], "cases_b": [("OC2", 107), ("OC10", 154), ("OC6", 85)],
-                "gen_train_faults": [13, 7]},
+                "gen_train_faults": [13, 7],
+                "heldout_model": "models/wecc179/eval/ocs-OC6-OC10/structured-ens5"},
 }
 DELAYS = (0.149, 0.5, 1.0, 2.0)
 
@@ -28,7 +29,7 @@ class PaperConfig:
     out: str
     sections: str = ",".join(SECTIONS)
     mbc: bool = True
-    mbc_ocs: str = "base"  # base | all | OC1,OC2 (events whose MBC pick is computed)
+    mbc_ocs: str = "all"  # base | all | OC1,OC2 (events whose MBC pick is computed)
     faults_a: str = ""  # comma list; default: the paper's (157, 69) on WECC, else 2 dataset faults
     cases_b: str = ""  # OC:bus,...; default: the paper's 3 cases on WECC, else 3 picked events
     gen_faults: str = ""  # default case.spec.generalisation_fault_buses
@@ -36,10 +37,13 @@ class PaperConfig:
     gen_train_faults: str = ""  # corridor model trained on these faults ("none" = skip)
     lc_epochs: int = 60
     lc_counts: str = ""  # default 2, 4, ..., all training OCs
-    lc_test_ocs: str = ""  # default a seeded quarter of the OCs
+    lc_test_ocs: str = ""  # names, or a count of seeded picks; default a seeded quarter of the OCs
+    lc_data: str = ""  # default --data; e.g. a data set of sampled OCs (tac data generate --random-ocs)
     delays: str = ",".join(f"{d:g}" for d in DELAYS)
     delay_ocs: str = "base"
     n_decide: int = 1000
+    heldout_model: str = ""  # section h: a model trained without some OCs (default per case)
+    compare: str = ""  # section h: other reports (of other DC designs), comma separated
     seed: int = 0
     progress: bool = True
 

@@ -122,8 +122,12 @@ def load_inputs(cfg: PaperConfig) -> Context:
         raise ConfigError(f"--data {cfg.data}: dataset is for case {ds.meta.case_id!r}, "
                           f"not --case {case.case_id!r}")
     if ds.meta.case_hash != case.hash:
-        raise ConfigError(f"--data {cfg.data}: dataset was made for another version of case "
-                          f"{case.case_id!r} (hash {ds.meta.case_hash[:12]} != {case.hash[:12]})")
+        made = f" with DC design {ds.meta.dc_design!r}" if ds.meta.dc_design else ""
+        hint = (f"; pass --case {ds.meta.case_name}" if ds.meta.dc_design
+                and ds.meta.dc_design != case.design else "")
+        raise ConfigError(f"--data {cfg.data}: dataset was made{made} for another version of "
+                          f"case {case.name!r} (hash {ds.meta.case_hash[:12]} != "
+                          f"{case.hash[:12]}){hint}")
     if list(ds.meta.dc_ids) != list(case.dc_ids):
         raise ConfigError(f"--data {cfg.data}: DCs {ds.meta.dc_ids} differ from the case's "
                           f"{case.dc_ids}")

@@ -14,7 +14,9 @@ from .reference import PAPER, paper_case
 
 TITLE = "Delay robustness against the fixed set"
 FIGURE = "e_delay.png"
-ROWS = {"loss": "communication loss (no DC)"}  # summary rows other than DIC at a delay
+# summary rows other than DIC at a delay
+ROWS = {"loss": "communication loss (no DC)",
+        "fixed_pre": "fixed set on from before the fault (as deployed)"}
 
 
 def is_delay(key: str) -> bool:
@@ -46,34 +48,39 @@ def _oc_rows(ctx: Context, oc: str, taus: list[float]) -> list[dict]:
     ref = run_events(plant, faults, nc[ref_codes], t_switch=sp.t_switch, raise_pre=False)
     per_tau = {tau: run_events(plant, faults, nc[uniq], t_switch=sp.t_clear + tau,
                                raise_pre=False) for tau in taus}
+    fixed = nc[[ctx.fixed_code]]
+    pre = run_events(plant, faults, fixed, t_switch=sp.t_switch, raise_pre=False,
+                     pre_combo=fixed[0])
     rows = []
     for i, ev in enumerate(evs):
         S_none = float(ref[i].S[ref_codes.index(0)])
         d = {f"{tau:g}": float(per_tau[tau][i].S[uniq.index(dic[i])]) for tau in taus}
         rows.append({"oc": oc, "fault_bus": ev.bus, "dic": dic[i], "S_none": S_none,
                      "S_fixed": float(ref[i].S[ref_codes.index(ctx.fixed_code)]),
+                     "S_fixed_pre": float(pre[i].S[0]),
                      "S_dic_t_switch": float(ref[i].S[ref_codes.index(dic[i])]), "S_dic": d,
                      "S_loss": S_none})
     return rows
 
 
+def _row(rows: list[dict], S) -> dict:
+    """Mean reduction of S(row) against each baseline, and how often it is worse."""
+    v = [(r, S(r)) for r in rows if np.isfinite(S(r))]
+
+    def red(base: str) -> float:
+        return float(np.mean([100 * (1 - s / r[base]) for r, s in v])) if v else float("nan")
+
+    return {"mean_vs_fixed_pct": red("S_fixed"), "mean_vs_fixed_pre_pct": red("S_fixed_pre"),
+            "mean_vs_none_pct": red("S_none"),
+            "worse_than_fixed": int(sum(s > r["S_fixed"] for r, s in v)),
+            "worse_than_fixed_pre": int(sum(s > r["S_fixed_pre"] for r, s in v)),
+            "worse_than_none": int(sum(s > r["S_none"] for r, s in v)), "n": len(v)}
+
+
 def _summary(rows: list[dict], taus: list[float]) -> dict:
-    summ = {}
-    for tau in taus:
-        k = f"{tau:g}"
-        v = [r for r in rows if np.isfinite(r["S_dic"][k])]
-        summ[k] = {
-            "mean_vs_fixed_pct": float(np.mean([100 * (1 - r["S_dic"][k] / r["S_fixed"])
-                                                for r in v])),
-            "mean_vs_none_pct": float(np.mean([100 * (1 - r["S_dic"][k] / r["S_none"])
-                                               for r in v])),
-            "worse_than_fixed": int(sum(r["S_dic"][k] > r["S_fixed"] for r in v)),
-            "worse_than_none": int(sum(r["S_dic"][k] > r["S_none"] for r in v)), "n": len(v)}
-    summ["loss"] = {"mean_vs_fixed_pct": float(np.mean([100 * (1 - r["S_none"] / r["S_fixed"])
-                                                         for r in rows])),
-                    "mean_vs_none_pct": 0.0,
-                    "worse_than_fixed": int(sum(r["S_none"] > r["S_fixed"] for r in rows)),
-                    "worse_than_none": 0, "n": len(rows)}
+    summ = {f"{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_dic"][k]) for tau in taus}
+    summ["loss"] = _row(rows, lambda r: r["S_none"])
+    summ["fixed_pre"] = _row(rows, lambda r: r["S_fixed_pre"])
     return summ
 
 
@@ -100,6 +107,8 @@ def _plot(ctx: Context, res: dict) -> None:
                label="ours: DIC at t_clear + tau")
     ax[0].axhline(s["loss"]["mean_vs_fixed_pct"], color="tab:red", ls=":",
                   label="ours: communication loss (no DC)")
+    ax[0].axhline(s["fixed_pre"]["mean_vs_fixed_pct"], color="tab:green", ls="--",
+                  label="ours: fixed set on from before the fault")
     if paper_case(ctx.case.case_id):
         pt = PAPER["delay_vs_fc_pct"]
         ax[0].plot(list(pt), list(pt.values()), "s--", color="k", label="paper")
@@ -118,6 +127,8 @@ def _plot(ctx: Context, res: dict) -> None:
                   label=f"DIC, tau {t:g} s")
     ax[1].bar(x + (len(taus) / 2) * w, [100 * (1 - r["S_none"] / r["S_fixed"]) for r in rows], w,
               label="loss (no DC)", color="tab:gray")
+    ax[1].plot(x, [100 * (1 - r["S_fixed_pre"] / r["S_fixed"]) for r in rows], "_", ms=14,
+               mew=2, color="tab:green", label="fixed set on before the fault")
     ax[1].axhline(0, color="k", lw=0.6)
     plots.label_bars(ax[1], [f"{r['oc']} f{r['fault_bus']}" for r in rows],
                      "TA reduction vs fixed set (%)", "per event", tick_size=7, legend_size=6,
@@ -137,14 +148,18 @@ def _paper_cell(k: str, wecc: bool) -> str:
 def render(res: dict, info: dict) -> list[str]:
     L = [f"Each event re-simulated with the batch engine: DIC's combination switched at t_clear + "
          f"tau (t_clear = {res['t_clear']} s), communication loss = nothing switched (no DC), the "
-         f"fixed set switched at t_switch = {res['t_switch']} s; {len(res['rows'])} events.", "",
-         "| scheme | mean red. vs fixed set | vs no DC | worse than fixed | worse than no DC "
-         "| paper (vs fixed set) |", "|---|---:|---:|---:|---:|---|"]
+         f"fixed set switched at t_switch = {res['t_switch']} s (the paper's baseline) and, as "
+         f"deployed in practice, on from before the fault; {len(res['rows'])} events.", "",
+         "| scheme | mean red. vs fixed set at t_a | vs fixed set on before the fault | vs no DC "
+         "| worse than fixed at t_a | worse than fixed before | worse than no DC "
+         "| paper (vs fixed set) |", "|---|---:|---:|---:|---:|---:|---:|---|"]
     wecc = paper_case(info["case"])
     for k, s in res["summary"].items():
         name = f"DIC, tau = {k} s" if is_delay(k) else ROWS[k]
-        L.append(f"| {name} | {s['mean_vs_fixed_pct']:+.1f} % | {s['mean_vs_none_pct']:+.1f} % | "
-                 f"{s['worse_than_fixed']}/{s['n']} | {s['worse_than_none']}/{s['n']} | "
-                 f"{_paper_cell(k, wecc)} |")
+        pre = (f"{s['mean_vs_fixed_pre_pct']:+.1f} %" if "mean_vs_fixed_pre_pct" in s else "-")
+        wpre = (f"{s['worse_than_fixed_pre']}/{s['n']}" if "worse_than_fixed_pre" in s else "-")
+        L.append(f"| {name} | {s['mean_vs_fixed_pct']:+.1f} % | {pre} | "
+                 f"{s['mean_vs_none_pct']:+.1f} % | {s['worse_than_fixed']}/{s['n']} | {wpre} | "
+                 f"{s['worse_than_none']}/{s['n']} | {_paper_cell(k, wecc)} |")
     L += ["", f"![delay]({FIGURE})"]
     return L

@@ -29,16 +29,17 @@ def ensure_mbc(ctx: Context, keys: list[tuple[str, int]]) -> None:
     for oc, bus in keys:
         if ctx.event(oc, bus).event_id not in ctx.mbc_rows:
             todo.setdefault(oc, []).append(bus)
-    for oc, buses in todo.items():
-        for bus in buses:  # one at a time: MBC's x0 comes from ANDES, which may fail an event
-            try:
-                rows = compare_with_dataset(ctx.cfg.data, ocs=[oc], faults=[bus],
-                                            statuses=False, progress=ctx.cfg.progress)
-            except TacError as exc:
-                print(f"MBC: {oc} fault {bus}: no pick ({exc})", flush=True)
-                ctx.mbc_rows[ctx.event(oc, bus).event_id] = {"failed": str(exc)}
-                continue
-            for r in rows:
-                ctx.mbc_rows[ctx.event(r["oc"], r["fault_bus"]).event_id] = r
+    for oc, buses in todo.items():  # one OC at a time (its linearisations are shared), cached
+        try:
+            rows = compare_with_dataset(ctx.cfg.data, ocs=[oc], faults=buses, statuses=False,
+                                        progress=ctx.cfg.progress)
+        except TacError as exc:  # the OC's linearisation itself failed
+            rows = [{"oc": oc, "fault_bus": b, "failed": str(exc)} for b in buses]
+        for r in rows:
+            key = ctx.event(oc, r["fault_bus"]).event_id
+            if "failed" in r:
+                print(f"MBC: {oc} fault {r['fault_bus']}: no pick ({r['failed']})", flush=True)
+                r = {"failed": r["failed"]}
+            ctx.mbc_rows[key] = r
         path.write_text(json.dumps({"case_hash": ctx.case.hash, "data": str(ctx.cfg.data),
                                     "rows": ctx.mbc_rows}, indent=1))

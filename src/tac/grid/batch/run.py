@@ -143,13 +143,16 @@ def run_events(
     progress=None,
     raise_pre: bool = True,
     jit: str | None = None,
+    pre_combo: np.ndarray | None = None,
 ) -> list[BatchResult]:
     """Total Action of every combination for each fault of ``faults`` at the plant's OC.
 
     Returns one :class:`BatchResult` per fault (the same record the ANDES path returns). A fault
     whose trajectory diverges before switching has no valid features: SimulationError, or with
     ``raise_pre=False`` a result with ``info["error"]`` and every combination failed.
-    ``jit``: how the fanned-out batch steps (:class:`Stepper`; default :func:`default_jit`)."""
+    ``jit``: how the fanned-out batch steps (:class:`Stepper`; default :func:`default_jit`).
+    ``pre_combo``: the on/off vector in service from t = 0 until ``t_switch`` (default: every DC
+    off), e.g. a fixed set deployed before the fault; y02 is then read with those DCs acting."""
     case, m = plant.case, plant.model
     sp = case.spec
     t_switch = sp.t_switch if t_switch is None else t_switch
@@ -185,6 +188,9 @@ def run_events(
     ref_bf = plant.bf_index(case.reference_bus)
     # --- stage 1: one sample per fault until switching ---
     st = Stepper(m, nf, h)
+    if pre_combo is not None:
+        pre = np.asarray(pre_combo, np.uint8).reshape(n_c)
+        st.q = torch.as_tensor(pre[dc_pos], dtype=dt, device=dev)[:, None].repeat(1, nf)
     k = torch.as_tensor(rows, device=dev)
     yf = torch.as_tensor([y_of[f.bus] for f in faults], dtype=m.cdtype, device=dev)
     saved_y = m.fault_yk.clone()

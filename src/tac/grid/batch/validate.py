@@ -36,6 +36,9 @@ class EventCheck:
     best_same: bool
     andes_s: float
     batch_s: float
+    # the largest ANDES TA gap (relative) between two combinations the engines order differently:
+    # a Spearman below target from near-ties shows as a gap within the TA error
+    swapped_max_gap: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -82,6 +85,10 @@ def check_event(plant, fault_bus: int, combos=None, t_end=None, reference=None,
     ok = rb.ok & np.isfinite(S_a)
     rel = np.abs(rb.S[ok] - S_a[ok]) / np.abs(S_a[ok])
     rho = float(spearmanr(rb.S[ok], S_a[ok])[0]) if ok.sum() > 2 else float("nan")
+    sb, sa = rb.S[ok], S_a[ok]
+    swapped = np.sign(sb[:, None] - sb[None, :]) * np.sign(sa[:, None] - sa[None, :]) < 0
+    gap = np.abs(sa[:, None] - sa[None, :]) / np.minimum(sa[:, None], sa[None, :])
+    swapped_gap = float(gap[swapped].max()) if swapped.any() else 0.0
     # speeds: all-off and all-on (or the first speed_combos rows)
     pick = [0, len(combos) - 1][:speed_combos]
     grid = np.arange(fault.t_clear, t_end + 1e-9, 1 / 30)
@@ -99,7 +106,7 @@ def check_event(plant, fault_bus: int, combos=None, t_end=None, reference=None,
         speed_rmse_pu=max(rmse), y02_max_abs_diff_hz=float(np.max(np.abs(rb.y02 - y02_a))),
         best_same=bool(np.nanargmin(np.where(ok, rb.S, np.nan))
                        == np.nanargmin(np.where(ok, S_a, np.nan))),
-        andes_s=t_andes, batch_s=t_batch,
+        andes_s=t_andes, batch_s=t_batch, swapped_max_gap=swapped_gap,
     )
     return ev, {"S_batch": rb.S, "S_andes": S_a, "traces": traces, "combos": combos}
 
@@ -124,7 +131,8 @@ def _reference(path: str | None, oc: str, bus: int, combos: np.ndarray):
 
 def validate(case_name: str, ocs: list[str] | None, faults: list[int] | None, out: str,
              t_end: float | None = None, n_combos: int | None = None,
-             reference: str | None = None, seed: int = 0) -> list[EventCheck]:
+             reference: str | None = None, seed: int = 0,
+             command: str | None = None) -> list[EventCheck]:
     from tac.grid.batch.run import BatchPlant
     from tac.grid.case import load_case
 
@@ -146,13 +154,16 @@ def validate(case_name: str, ocs: list[str] | None, faults: list[int] | None, ou
             details.append(det)
             print(f"{ev.oc} fault {b}: TA err median {ev.median_rel_err:.2%} max "
                   f"{ev.max_rel_err:.2%}, Spearman {ev.spearman:.4f}, speed RMSE "
-                  f"{ev.speed_rmse_pu:.2e} pu, best same {ev.best_same}"
+                  f"{ev.speed_rmse_pu:.2e} pu, best same {ev.best_same}, largest TA gap of a "
+                  f"swapped pair {ev.swapped_max_gap:.2%}"
                   f" ({'PASS' if ev.passed else 'FAIL'})", flush=True)
-    write_report(case, checks, details, out, t_end or case.spec.t_end, reference)
+    command = command or (f"tac validate engines --case {case_name} --out {out}"
+                          + (f" --reference {reference}" if reference else ""))
+    write_report(case, checks, details, out, t_end or case.spec.t_end, reference, command)
     return checks
 
 
-def write_report(case, checks, details, out, t_end, reference) -> Path:
+def write_report(case, checks, details, out, t_end, reference, command: str) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -183,21 +194,27 @@ def write_report(case, checks, details, out, t_end, reference) -> Path:
     rows = "\n".join(
         f"| {e.oc} | {e.fault} | {e.n_combos} | {e.median_rel_err:.2%} | {e.max_rel_err:.2%} | "
         f"{e.spearman:.4f} | {e.speed_rmse_pu:.1e} | {e.y02_max_abs_diff_hz:.3f} | "
-        f"{'yes' if e.best_same else 'no'} | {'PASS' if e.passed else 'FAIL'} |" for e in checks)
+        f"{'yes' if e.best_same else 'no'} | {e.swapped_max_gap:.2%} | "
+        f"{'PASS' if e.passed else 'FAIL'} |" for e in checks)
     md = f"""# Batch engine vs ANDES — {case.case_id}
 
-Command: `tac validate engines --case {case.case_id} --out {out}`{' --reference ' + reference if reference else ''}
+Command: `{command}`
 (horizon {t_end} s; TA of the ANDES side {'from the dataset ' + reference if reference else 'simulated here'}).
 
 Targets: median TA error <= {TARGETS['median_rel_err']:.0%}, max <= {TARGETS['max_rel_err']:.0%},
-Spearman >= {TARGETS['spearman']} on every event.
+Spearman >= {TARGETS['spearman']} on every event. "swapped gap": the largest ANDES TA gap between
+two combinations the engines rank in opposite order (a gap within the TA error is a near-tie).
 
-| OC | fault | combos | TA err median | TA err max | Spearman | speed RMSE (pu) | y02 max diff (Hz) | same best | |
-|---|---|---|---|---|---|---|---|---|---|
+| OC | fault | combos | TA err median | TA err max | Spearman | speed RMSE (pu) | y02 max diff (Hz) | same best | swapped gap | |
+|---|---|---|---|---|---|---|---|---|---|---|
 {rows}
 
 ![TA scatter and a speed trace](engines.png)
 """
     (outp / "README.md").write_text(md)
-    (outp / "engines.json").write_text(json.dumps([asdict(c) for c in checks], indent=1))
+    rows_json = [{**asdict(c), "combos": d["combos"].tolist(),
+                  "S_batch": np.asarray(d["S_batch"], float).tolist(),
+                  "S_andes": np.asarray(d["S_andes"], float).tolist()}
+                 for c, d in zip(checks, details, strict=True)]
+    (outp / "engines.json").write_text(json.dumps(rows_json, indent=1))
     return outp / "README.md"

@@ -1,0 +1,147 @@
+"""h. DC designs side by side: this report's plant against the reports of other DC designs.
+
+``run`` summarises this report's plant (its DC design, section a's schemes over every event and
+at the paper's faults, section e's fixed set on before the fault, and the ranking metrics of a
+model trained without some OCs, ``--heldout-model``, on those held-out OCs); ``render`` puts that
+beside the ``results/h.json`` of every report named by ``--compare``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tac.errors import ArtifactError, ConfigError
+
+from . import plots
+from .config import CASE_DEFAULTS
+from .context import Context
+
+TITLE = "DC designs side by side"
+FIGURE = "h_designs.png"
+_SCHEMES = ("fixed set", "DIC", "MBC", "best")
+
+
+def _stored(ctx: Context, key: str) -> dict | None:
+    p = ctx.out / "results" / f"{key}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def heldout_metrics(ctx: Context, path: str) -> dict:
+    """Spearman, top-1 and regret of the model at ``path`` on the events it was not trained on."""
+    from tac.coordinate import Coordinator
+    from tac.learn.artifact import load_model
+    from tac.learn.metrics import spearman
+
+    try:
+        model = load_model(path, case_hash=ctx.ds.meta.case_hash, dc_ids=list(ctx.ds.meta.dc_ids),
+                           feature_names=list(ctx.ds.meta.feature_names))
+    except ArtifactError as exc:
+        raise ConfigError(f"--heldout-model {path}: {exc}") from exc
+    test = set(model.info.get("test_events") or [])
+    evs = [e for e in ctx.events.values() if e.event_id in test]
+    if not evs:
+        raise ConfigError(f"--heldout-model {path}: none of its test events (split "
+                          f"{model.info.get('split')!r}) is in {ctx.cfg.data}")
+    coord = Coordinator(model, threads=1)
+    rho, top1, regret = [], [], []
+    for ev in evs:
+        d = coord.decide(ev.y0)
+        rho.append(spearman(np.asarray(d.S_hat_all), ev.S))
+        best = int(np.nanargmin(ev.S))
+        top1.append(d.code == best)
+        regret.append(100 * (ev.S[d.code] / ev.S[best] - 1))
+    return {"model": path, "split": model.info.get("split"), "n": len(evs),
+            "spearman_mean": float(np.nanmean(rho)), "spearman_min": float(np.nanmin(rho)),
+            "top1": float(np.mean(top1)), "regret_mean_pct": float(np.mean(regret)),
+            "regret_max_pct": float(np.max(regret))}
+
+
+def run(ctx: Context) -> dict:
+    a = _stored(ctx, "a")
+    if a is None:
+        raise ConfigError("section h needs section a's results: run --sections a,h")
+    e = _stored(ctx, "e")
+    path = ctx.cfg.heldout_model or CASE_DEFAULTS.get(ctx.case.case_id, {}).get("heldout_model")
+    res = {"design": ctx.case.design or "(case file)", "case": ctx.case.name,
+           "case_hash": ctx.case.hash, "data": str(ctx.cfg.data), "model": str(ctx.cfg.model),
+           "summary_all": a["summary_all"], "summary_mbc_events": a.get("summary_mbc_events"),
+           "paper_faults": {str(r["fault_bus"]): r["reduction_pct"] for r in a["rows_paper"]},
+           "base_oc": a["base_oc"],
+           "fixed_pre": (e or {}).get("summary", {}).get("fixed_pre"),
+           "delay_ocs": ctx.cfg.delay_ocs if e else None,
+           "heldout": heldout_metrics(ctx, path) if path and Path(path).exists() else None,
+           "compare": [c for c in ctx.cfg.compare.split(",") if c.strip()],
+           "figures": [FIGURE]}
+    others = [_other(c) for c in res["compare"]]
+    _plot(ctx, [res] + [o for o in others if o])
+    return res
+
+
+def _other(report: str) -> dict | None:
+    p = Path(report) / "results" / "h.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def _plot(ctx: Context, designs: list[dict]) -> None:
+    fig, ax = plots.plt().subplots(1, 2, figsize=(12, 4.2))
+    labels = [d["design"] for d in designs]
+    series = {s: [d["summary_all"].get(f"mean_red_{s}", np.nan) for d in designs]
+              for s in _SCHEMES}
+    plots.bar_reductions(ax[0], labels, series, "every event: mean TA reduction vs no DC")
+    faults = sorted({f for d in designs for f in d["paper_faults"]}, key=int)
+    series = {f"{d['design']}: {s}": [d["paper_faults"].get(f, {}).get(s, np.nan) for f in faults]
+              for d in designs for s in ("fixed set", "DIC")}
+    plots.bar_reductions(ax[1], [f"fault {f}" for f in faults], series,
+                         f"the paper's faults at {designs[0]['base_oc']}")
+    plots.save(fig, ctx.out / FIGURE)
+
+
+def _cells(d: dict) -> list[str]:
+    s, m = d["summary_all"], d.get("summary_mbc_events") or {}
+    red = [f"{s[f'mean_red_{k}']:+.1f} %" if f"mean_red_{k}" in s else "-"
+           for k in ("fixed set", "DIC")]
+    mbc = f"{m['mean_red_MBC']:+.1f} % ({m['n']})" if "mean_red_MBC" in m else "-"
+    pre = d.get("fixed_pre")
+    h = d.get("heldout")
+    return [f"`{d['design']}`", *red, mbc, f"{s['mean_red_best']:+.1f} %",
+            f"{s['fixed_worse_than_none']}/{s['n']}", f"{s['dic_worse_than_none']}/{s['n']}",
+            f"{s['dic_top1']}/{s['n']}",
+            f"{pre['mean_vs_none_pct']:+.1f} % ({pre['n']})" if pre else "-",
+            (f"{h['spearman_mean']:.3f} / {h['spearman_min']:.3f} / {100 * h['top1']:.0f} % / "
+             f"{h['regret_mean_pct']:.2f} % ({h['n']})") if h else "-"]
+
+
+def render(res: dict, info: dict) -> list[str]:
+    designs, missing = [res], []
+    for c in res.get("compare", []):
+        o = _other(c)
+        (designs.append(o) if o else missing.append(c))
+    L = ["Every event of each design's own data set (its plant, its DIC model); MBC over the "
+         "events with an MBC pick (their number in brackets); the fixed set on before the fault "
+         "from section e (its events in brackets); held-out = the model trained without some OCs "
+         "(`--heldout-model`), scored on them: Spearman mean / min, top-1, regret mean.", "",
+         "| DC design | fixed set | DIC | MBC | best | fixed worse than no DC | DIC worse than "
+         "no DC | DIC picks the best | fixed set on before the fault | held-out OCs: Spearman "
+         "mean / min / top-1 / regret |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    L += ["| " + " | ".join(_cells(d)) + " |" for d in designs]
+    faults = sorted({f for d in designs for f in d["paper_faults"]}, key=int)
+    L += ["", f"The paper's faults at {res['base_oc']} (reduction vs no DC, fixed set / DIC / "
+          "best):", "", "| DC design | " + " | ".join(f"fault {f}" for f in faults) + " |",
+          "|---|" + "---|" * len(faults)]
+    for d in designs:
+        cells = []
+        for f in faults:
+            r = d["paper_faults"].get(f)
+            cells.append(f"{r['fixed set']:+.1f} / {r['DIC']:+.1f} / {r['best']:+.1f} %"
+                         if r else "-")
+        L.append(f"| `{d['design']}` | " + " | ".join(cells) + " |")
+    for d in designs[1:]:
+        L.append("")
+        L.append(f"- `{d['design']}`: data `{d['data']}`, model `{d['model']}`, case hash "
+                 f"{d['case_hash'][:12]}.")
+    for c in missing:
+        L += ["", f"- `{c}`: no `results/h.json` there (run `tac experiment paper` with "
+              "`--sections a,e,h` on that design first)."]
+    return L
