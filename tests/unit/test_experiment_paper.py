@@ -243,6 +243,8 @@ def test_delay_summary_has_the_deployed_fixed_set_row():
     text = "\n".join(render({"t_clear": 2.05, "t_switch": 2.55, "rows": rows, "summary": s,
                              "taus": [0.5]}, {"case": "kundur"}))
     assert ROWS["fixed_pre"] in text
+    g = "\n".join(g_differences._e({"summary": s, "t_switch": 2.55}, False))
+    assert "as deployed (on before the fault)" in g and "wins on the mean at every delay" in g
 
 
 def test_learning_curve_on_a_separate_data_set_with_a_count_of_test_ocs(tmp_path):

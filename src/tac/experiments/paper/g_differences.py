@@ -145,6 +145,14 @@ def _e(e: dict, wecc: bool) -> list[str]:
                  + ", ".join(f"{k} s ({s[k]['worse_than_fixed']}/{s[k]['n']})" for k in worst)
                  + f": DIC's pick is the model's argmin of S for switching at t_a = "
                  f"{e['t_switch']} s.")
+    pre = s.get("fixed_pre")
+    if pre:  # the baseline as deployed: the fixed set on from before the fault
+        late = [k for k, v in s.items() if is_delay(k) and v["mean_vs_fixed_pre_pct"] < 0]
+        B.append(f"The fixed set as deployed (on before the fault) reduces TA by "
+                 f"{pre['mean_vs_none_pct']:+.1f} % vs no DC ({pre['mean_vs_fixed_pct']:+.1f} % "
+                 "vs the paper's baseline, the fixed set switched at t_a); against it DIC "
+                 + ("loses on the mean from tau = " + ", ".join(f"{k} s" for k in late)
+                    if late else "wins on the mean at every delay") + ".")
     return B
 
 
