@@ -345,8 +345,8 @@ def fit(
     model = as_model(net, sc, tg, table, info)
     _, train_summ, _ = evaluate_model(model, table)
     model.info["train_metrics"] = train_summ
-    digest = hashlib.sha1(
-        json.dumps([table.event_ids, best.model_dump(), ensemble]).encode()
+    digest = hashlib.sha1(  # the plant too: models of two DC designs differ in id
+        json.dumps([table.meta.case_hash, table.event_ids, best.model_dump(), ensemble]).encode()
     ).hexdigest()
     kind = best.arch + (f"x{ensemble}" if ensemble > 1 else "")
     model.model_id = f"{table.meta.case_id}-{kind}-{digest[:10]}"

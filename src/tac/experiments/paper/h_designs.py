@@ -102,7 +102,8 @@ def _cells(d: dict) -> list[str]:
     s, m = d["summary_all"], d.get("summary_mbc_events") or {}
     red = [f"{s[f'mean_red_{k}']:+.1f} %" if f"mean_red_{k}" in s else "-"
            for k in ("fixed set", "DIC")]
-    mbc = f"{m['mean_red_MBC']:+.1f} % ({m['n']})" if "mean_red_MBC" in m else "-"
+    mbc = (f"{m['mean_red_MBC']:+.1f} % (DIC {m['mean_red_DIC']:+.1f} %, {m['n']} events)"
+           if "mean_red_MBC" in m else "-")
     pre = d.get("fixed_pre")
     h = d.get("heldout")
     return [f"`{d['design']}`", *red, mbc, f"{s['mean_red_best']:+.1f} %",
@@ -119,7 +120,7 @@ def render(res: dict, info: dict) -> list[str]:
         o = _other(c)
         (designs.append(o) if o else missing.append(c))
     L = ["Every event of each design's own data set (its plant, its DIC model); MBC over the "
-         "events with an MBC pick (their number in brackets); the fixed set on before the fault "
+         "events with an MBC pick (DIC on the same events beside it); the fixed set on before the fault "
          "from section e (its events in brackets); held-out = the model trained without some OCs "
          "(`--heldout-model`), scored on them: Spearman mean / min, top-1, regret mean.", "",
          "| DC design | fixed set | DIC | MBC | best | fixed worse than no DC | DIC worse than "
