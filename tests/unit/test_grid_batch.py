@@ -210,3 +210,12 @@ def test_counterfactuals_add_the_fixed_set_on_before_the_fault():
     assert [r.name for r in ref][-1] == "fixed set, on before the fault"
     assert (ref[-1].q == ref[1].q).all()
     assert np.isfinite(ref[-1].S) and ref[-1].S != pytest.approx(ref[1].S, rel=1e-6)
+
+
+def test_swapped_pair_gap_names_a_near_tie():
+    from tac.grid.batch.validate import swapped_max_gap
+
+    ref = np.array([1.00, 1.01, 1.50, 2.00])
+    assert swapped_max_gap(ref * 1.02, ref) == 0.0  # same order
+    assert swapped_max_gap(np.array([1.01, 1.00, 1.5, 2.0]), ref) == pytest.approx(0.01)
+    assert swapped_max_gap(np.array([1.0, 1.01, 2.1, 2.0]), ref) == pytest.approx(0.5 / 1.5)

@@ -47,6 +47,14 @@ class EventCheck:
                 and self.spearman >= TARGETS["spearman"])
 
 
+def swapped_max_gap(s_batch: np.ndarray, s_ref: np.ndarray) -> float:
+    """The largest relative gap in ``s_ref`` between two entries the two orderings disagree on."""
+    sb, sa = np.asarray(s_batch, float), np.asarray(s_ref, float)
+    swapped = np.sign(sb[:, None] - sb[None, :]) * np.sign(sa[:, None] - sa[None, :]) < 0
+    gap = np.abs(sa[:, None] - sa[None, :]) / np.minimum(sa[:, None], sa[None, :])
+    return float(gap[swapped].max()) if swapped.any() else 0.0
+
+
 def andes_speeds(eng, case, fault: Fault, combo, t_switch: float, t_end: float):
     """(t, w [T, p]) of one ANDES run on the data-generation path."""
     from tac.grid.features import CLEAR_EPS
@@ -85,10 +93,7 @@ def check_event(plant, fault_bus: int, combos=None, t_end=None, reference=None,
     ok = rb.ok & np.isfinite(S_a)
     rel = np.abs(rb.S[ok] - S_a[ok]) / np.abs(S_a[ok])
     rho = float(spearmanr(rb.S[ok], S_a[ok])[0]) if ok.sum() > 2 else float("nan")
-    sb, sa = rb.S[ok], S_a[ok]
-    swapped = np.sign(sb[:, None] - sb[None, :]) * np.sign(sa[:, None] - sa[None, :]) < 0
-    gap = np.abs(sa[:, None] - sa[None, :]) / np.minimum(sa[:, None], sa[None, :])
-    swapped_gap = float(gap[swapped].max()) if swapped.any() else 0.0
+    swapped_gap = swapped_max_gap(rb.S[ok], S_a[ok])
     # speeds: all-off and all-on (or the first speed_combos rows)
     pick = [0, len(combos) - 1][:speed_combos]
     grid = np.arange(fault.t_clear, t_end + 1e-9, 1 / 30)
