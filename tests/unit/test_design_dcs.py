@@ -55,13 +55,13 @@ def test_bad_design_overlays_are_refused_with_the_reason(tmp_path, monkeypatch):
     text = over.read_text()
     over.write_text(text.replace("dc63: {input: local,", "dc63: {inputs: local,"))
     with pytest.raises(ConfigError, match=r"dcs.dc63: \['inputs'\] are not DC tuning fields"):
-        load_case("wecc179", check_network=False)
+        load_case("wecc179@frequency-gain", check_network=False)
     over.write_text("\n".join(ln for ln in text.splitlines() if "dc79:" not in ln))
     with pytest.raises(ConfigError, match="must map every DC of the case"):
-        load_case("wecc179", check_network=False)
+        load_case("wecc179@frequency-gain", check_network=False)
     over.write_text(text.replace("K: 6000,", "K: 0,", 1))
     with pytest.raises(ConfigError, match="with DC design .*K must not be 0"):
-        load_case("wecc179", check_network=False)
+        load_case("wecc179@frequency-gain", check_network=False)
 
 
 def test_a_data_set_records_the_dc_design_it_was_made_with():
