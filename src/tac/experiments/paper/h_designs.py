@@ -89,6 +89,9 @@ def _plot(ctx: Context, designs: list[dict]) -> None:
     labels = [d["design"] for d in designs]
     series = {s: [d["summary_all"].get(f"mean_red_{s}", np.nan) for d in designs]
               for s in _SCHEMES}
+    series["MBC"] = [(d.get("summary_mbc_events") or {}).get("mean_red_MBC", np.nan)
+                     for d in designs]  # over the events MBC decides (its own subset)
+    series = {("MBC (its events)" if k == "MBC" else k): v for k, v in series.items()}
     plots.bar_reductions(ax[0], labels, series, "every event: mean TA reduction vs no DC")
     faults = sorted({f for d in designs for f in d["paper_faults"]}, key=int)
     series = {f"{d['design']}: {s}": [d["paper_faults"].get(f, {}).get(s, np.nan) for f in faults]

@@ -36,7 +36,7 @@ def json_default(o):
 def info(ctx: Context) -> dict:
     """What the sections' text needs of the case, dataset and model."""
     m = ctx.model
-    return {"case": ctx.case.case_id, "case_hash": ctx.case.hash, "data": str(ctx.cfg.data),
+    return {"case": ctx.case.case_id, "case_name": ctx.case.name, "case_hash": ctx.case.hash, "data": str(ctx.cfg.data),
             "model": str(ctx.cfg.model), "model_id": m.model_id, "engine": ctx.ds.meta.engine,
             "n_events": len(ctx.events), "n_combos": 2**ctx.n_c, "t_end": ctx.ds.meta.t_end,
             "t_switch": ctx.ds.meta.t_switch, "fixed_set": list(ctx.case.spec.fixed_set),
@@ -51,7 +51,8 @@ def _header(ctx: Context, inf: dict) -> list[str]:
             "Reproduction of the experiments of Zelaya-Arrazabal et al., *Coordination of Damping "
             "Controllers: A Novel Data-Informed Approach for Adaptability*, on our system, with "
             "the paper's numbers beside ours (theirs: PowerFactory, wNAPS; see docs/PAPER.md).", "",
-            f"- case `{inf['case']}` (hash {inf['case_hash'][:12]}), DCs {inf['dc_ids']}, fixed "
+            f"- case `{inf.get('case_name', inf['case'])}` (hash {inf['case_hash'][:12]}), DCs "
+            f"{inf['dc_ids']}, fixed "
             f"set {inf['fixed_set']}", f"- dataset `{inf['data']}`: {inf['n_events']} events x "
             f"{inf['n_combos']} combinations, engine {inf['engine']}, t_a = {inf['t_switch']} s, "
             f"t_e = {inf['t_end']} s",
