@@ -37,6 +37,7 @@
     heartbeat_timeout_s: 1.0
     search: auto
     compute_latency: "0.0"
+    expected_latency: measured  # a delay-aware model: decide for switching at decision time + this
     lockstep: false
     signing_key: ""            # private key path: the graph file's keys (tac launch), or -p signing_key:=...
     insecure: false            # true: start without a key, commands unsigned

@@ -11,7 +11,9 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from tac.errors import ConfigError
 from tac.latency import parse_config
+from tac.runtime.switch_delay import SwitchDelay
 from tac_ros.workspace import repo_root
 
 
@@ -19,6 +21,9 @@ class DelayCase(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str
     command_latency: str
+    # the coordinator's expected_latency (a delay-aware model is asked for switching at the
+    # decision time + it); "" = the node's default (measured from the agents' confirmations)
+    expected_latency: str = ""
 
 
 class DelayExperiment(BaseModel):
@@ -50,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
     exp = parse_config(DelayExperiment, yaml.safe_load(cfg_path.read_text()), str(cfg_path))
     for d in exp.delays:
         latency(d.command_latency, f"{cfg_path}: delays[{d.name}].command_latency")
+        if d.expected_latency:
+            try:
+                SwitchDelay.parse(d.expected_latency)
+            except ConfigError as exc:
+                raise ConfigError(f"{cfg_path}: delays[{d.name}]: {exc}") from exc
     graph = root / exp.graph
     spec = load_graph(graph)
     case = load_case(exp.case)
@@ -66,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"[{rep + 1}/{exp.repeats}] delay {d.name}: running the graph ...", flush=True)
             extra = {k: dict(v) for k, v in lockstep.items()}
             extra["ibr_agent"]["command_latency"] = d.command_latency
+            if d.expected_latency:
+                extra["coordinator"]["expected_latency"] = d.expected_latency
             for k, v in extra_model.items():
                 extra.setdefault(k, {}).update(v)
             r = run_closed_loop(spec, graph, case, out / "runs" / f"{_slug(d.name)}-{rep}",

@@ -74,6 +74,11 @@ class CoordinatorParams(NodeParams):
                                  json_schema_extra=TUNABLE)
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "events and frames are handled per plant tick, now = the tick time; same value on every node of the graph")
+    expected_latency: str = Field("measured", description="a delay-aware model is asked for "
+                                  "switching at (time to the decision + this command latency) "
+                                  "after clearing: 'measured' (the agents' confirmed latency; "
+                                  "tac.runtime.switch_delay) or a number of s; a delay-blind "
+                                  "model ignores it", json_schema_extra=TUNABLE)
     signing_key: str = Field("", description="the coordinator's Ed25519 private key (PEM, mode "
                              "0600) that signs every command and decision (tac.runtime.auth; "
                              "`tac keys init`); empty: refused unless insecure")

@@ -21,6 +21,7 @@ from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_name
 from tac.runtime.confirm import CommandTracker
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick
 from tac.runtime.roster import ERROR, OK, health
+from tac.runtime.switch_delay import SwitchDelay
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
 from tac_ros import qos, topics, validate
 from tac_ros.convert import now_s, to_seconds, to_stamp
@@ -49,7 +50,8 @@ class CoordinatorNode(Node):
         self.model = load_model(path, case_hash=case.hash)
         self.coord = Coordinator(self.model, method=p.search, threads=1)  # one thread: no jitter
         warm_ms = self.coord.warm_up()  # the first live decision within the bench's p99
-        tie, gens = parse_feature_names(self.model.feature_names)
+        self.switch_delay = SwitchDelay.parse(p.expected_latency)
+        tie, gens = parse_feature_names(self.model.y0_names)
         self.capture = FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s,
                                       case.spec.f_nominal)
         self.roster = DcRoster(self.model.dc_ids, p.heartbeat_timeout_s)
@@ -91,12 +93,19 @@ class CoordinatorNode(Node):
         self.get_logger().info(
             f"coordinator up: model {self.model.model_id!r} ({path}), DCs {self.model.dc_ids}, "
             f"{len(tie)} tie-lines + {len(gens)} generator buses, search={p.search}, warm "
-            f"({warm_ms:.2f} ms per decision)")
+            f"({warm_ms:.2f} ms per decision), " + (
+                f"delay-aware (trained on {self.model.switch_delays} s; switch delay "
+                f"{self.switch_delay.describe()})" if self.model.delay_aware else
+                f"delay-blind (trained for {self.model.switch_delays} s)"))
 
     def _on_params(self, p: CoordinatorParams, changed: set[str]) -> None:
-        """Tunable while running: the injected compute latency."""
+        """Tunable while running: the injected compute latency, the expected command latency."""
         if "compute_latency" in changed:
             self.compute_latency = latency(p.compute_latency, "compute_latency")
+        if "expected_latency" in changed:
+            heard = self.switch_delay.latency
+            self.switch_delay = SwitchDelay.parse(p.expected_latency)
+            self.switch_delay.latency = heard
         self.params = p
 
     # -- health --------------------------------------------------------------------------------
@@ -171,6 +180,8 @@ class CoordinatorNode(Node):
         # decision ids only move forward, also across a restart of this node: resume after the
         # highest one a DC reports applying (agents refuse an older or reused id as a replay)
         self.decision_id = max(self.decision_id, int(msg.decision_id))
+        if msg.decision_id > 0:  # the latency of a command it applied
+            self.switch_delay.heard(dc, msg.command_latency_s)
         act = self.tracker.status(msg.dc_id, msg.applied_q, msg.decision_id, self.now())
         if act is not None:
             self._confirm(act)
@@ -231,8 +242,10 @@ class CoordinatorNode(Node):
     def _decide(self, cap: CapturedY0) -> None:
         now = self.now()
         mask = self.roster.available(now)
+        tau = self.switch_delay.expected(
+            now - cap.t_clear, [dc for dc, m in zip(self.model.dc_ids, mask, strict=True) if m])
         try:
-            d = self.coord.decide(cap.y0, mask)
+            d = self.coord.decide(cap.y0, mask, delay=tau)
         except ConfigError as exc:
             self.diag.dropped_message(topics.FRAMES, f"decision impossible: {exc}")
             return
@@ -267,7 +280,9 @@ class CoordinatorNode(Node):
         self.get_logger().info(  # after sending: logging is off the critical path
             f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
             f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms "
-            f"({d.cpu_ms:.2f} ms CPU)")
+            f"({d.cpu_ms:.2f} ms CPU)"
+            + (f", for switching {d.extra['delay_s']:.3f} s after clearing (expected "
+               f"{tau:.3f} s)" if "delay_s" in d.extra else ""))
 
     def _command(self, dc: str, decision_id: int, q: float, stamp) -> None:
         cmd = SwitchCommand(decision_id=decision_id, dc_id=dc, q=float(q))

@@ -9,6 +9,7 @@ import yaml
 
 from tac.grid.case import load_case
 from tac.latency import parse_config
+from tac.runtime.switch_delay import SwitchDelay
 from tac_ros.experiment_delay import DelayExperiment
 from tac_ros.params import latency
 
@@ -25,3 +26,7 @@ def test_delay_config_is_consistent(name):
     assert case.case_id in Path(exp.graph).stem  # the graph of the same case
     for d in exp.delays:
         latency(d.command_latency, f"{name}: {d.name}")
+        if d.expected_latency:
+            SwitchDelay.parse(d.expected_latency)
+    if exp.model:  # a shipped model of the same case
+        assert (REPO / exp.model / "model.json").is_file()

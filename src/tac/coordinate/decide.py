@@ -8,9 +8,12 @@
     d.q                                        # [n_c] uint8; out-of-service DCs are 0
     decide(model, y0, in_service)              # same, with a Coordinator cached per model
 
-`y0` is the raw (unscaled) feature vector in `model.feature_names` order: the pre-fault tie-line
+`y0` is the raw (unscaled) feature vector in `model.y0_names` order: the pre-fault tie-line
 flows then the generator-bus frequency deviations at clearing. Out-of-service DCs are forced off
-and left out of the search (the combinations where they are on are never candidates).
+and left out of the search (the combinations where they are on are never candidates). A
+delay-aware model (`model.delay_aware`) is also given the expected switching delay
+``delay`` = t_switch - t_clear (s; default: the middle of its training delays), clipped to the
+delays it was trained on; a delay-blind model ignores it (its pick is the same at every delay).
 
 Methods: ``exhaustive`` (one batched evaluation of the pre-computed combinations, argmin),
 ``sequential`` (the paper's per-DC sequence), ``local`` (greedy best-improvement 1-/2-flip local
@@ -148,11 +151,25 @@ class Coordinator:
         with np.errstate(all="ignore"):
             self._S_ok = np.array_equal(self._S_of(probe.copy()), self.to_S(probe))
         self._combos = all_combos(self.n_c) if self._E is not None and K <= 1 << 16 else None
+        self._y0_mean = np.asarray(model.scaler.mean[: len(model.y0_names)], float)
+        taus = model.switch_delays if model.delay_aware else []
+        self.delay_range = (min(taus), max(taus)) if taus else None
+        self.default_delay = float(np.median(taus)) if taus else None
+
+    def _with_delay(self, y0, delay: float | None):
+        """y0 as the net takes it: a delay-aware model's inputs end with the (clipped) delay."""
+        if self.delay_range is None:
+            return y0
+        tau = self.default_delay if delay is None else float(delay)
+        if not math.isfinite(tau):
+            raise ConfigError(f"switching delay {delay!r}: not a finite number of seconds")
+        tau = min(max(tau, self.delay_range[0]), self.delay_range[1])
+        return np.append(np.asarray(y0, float).reshape(-1), tau)
 
     def warm_up(self, repeats: int = 20) -> float:
         """Decide on the scaler's mean y0 (and every single-DC outage) `repeats` times, so that
         the first live decision finds allocations, kernels and caches ready; the last ms."""
-        y0 = self.model.scaler.mean
+        y0 = self._y0_mean
         d = None
         for i in range(repeats):
             mask = np.ones(self.n_c, bool)
@@ -160,7 +177,8 @@ class Coordinator:
                 mask[(i // 2) % self.n_c] = False
             d = self.decide(y0, mask)
             if self.fast is not None and self._guard and i < 4:  # the near-tie path too
-                self._decide_torch(y0, mask, self._auto(self.method), time.perf_counter())
+                self._decide_torch(self._with_delay(y0, None), mask, self._auto(self.method),
+                                   time.perf_counter())
         self.decide(y0)
         return d.inference_ms if d is not None else 0.0
 
@@ -168,7 +186,7 @@ class Coordinator:
         """One decision on the scaler's mean y0, between events: an idle process's caches go
         cold (the plant and the DDS threads run meanwhile), and the first live decision then
         took several times the bench's p99; the ms."""
-        return self.decide(self.model.scaler.mean).inference_ms
+        return self.decide(self._y0_mean).inference_ms
 
     # -- helpers ---------------------------------------------------------------------------
     def _state(self, y0) -> torch.Tensor:
@@ -319,9 +337,12 @@ class Coordinator:
         return xa
 
     # -- the decision ------------------------------------------------------------------------
-    def decide(self, y0, in_service=None, method: str | None = None) -> Decision:
+    def decide(self, y0, in_service=None, method: str | None = None,
+               delay: float | None = None) -> Decision:
         c0 = time.thread_time()
         t0 = time.perf_counter()
+        if self.delay_range is not None:
+            y0 = self._with_delay(y0, delay)
         method = method or self.method
         if method not in METHODS:
             raise ConfigError(f"coordinator method {method!r}: use one of {METHODS}")
@@ -336,6 +357,8 @@ class Coordinator:
         if d is None:
             d = self._decide_torch(y0, mask, method, t0)
         d.cpu_ms = (time.thread_time() - c0) * 1e3
+        if self.delay_range is not None:
+            d.extra["delay_s"] = float(y0[-1])
         return d
 
     def _decide_fast(self, y0, mask: np.ndarray, method: str, t0: float) -> Decision | None:
@@ -428,17 +451,18 @@ _CACHE: dict[int, tuple[TAModel, Coordinator]] = {}
 
 
 def decide(
-    model: TAModel | Coordinator, y0, in_service_mask=None, method: str = "auto"
+    model: TAModel | Coordinator, y0, in_service_mask=None, method: str = "auto",
+    delay: float | None = None,
 ) -> Decision:
     """Decide with `model` (a Coordinator is built once per model object and cached).
 
     in_service_mask: None (all in service), a bool sequence in `model.dc_ids` order, or a dict
-    {dc_id: bool} (DCs not named are in service).
+    {dc_id: bool} (DCs not named are in service). delay: see the module doc.
     """
     if isinstance(model, Coordinator):
-        return model.decide(y0, in_service_mask, method)
+        return model.decide(y0, in_service_mask, method, delay)
     hit = _CACHE.get(id(model))
     if hit is None or hit[0] is not model:
         hit = (model, Coordinator(model))
         _CACHE[id(model)] = hit
-    return hit[1].decide(y0, in_service_mask, method)
+    return hit[1].decide(y0, in_service_mask, method, delay)

@@ -16,7 +16,8 @@ def _paper(args: argparse.Namespace) -> int:
         gen_faults=args.gen_faults, gen_ocs=args.gen_ocs, gen_train_faults=args.gen_train_faults,
         lc_epochs=args.lc_epochs, lc_counts=args.lc_counts, lc_test_ocs=args.lc_test_ocs,
         lc_data=args.lc_data,
-        delays=args.delays, delay_ocs=args.delay_ocs, n_decide=args.n_decide, seed=args.seed,
+        delays=args.delays, delay_ocs=args.delay_ocs, delay_model=args.delay_model,
+        n_decide=args.n_decide, seed=args.seed,
         heldout_model=args.heldout_model, compare=args.compare, progress=not args.quiet,
     )
     path = run_paper(cfg)
@@ -68,6 +69,10 @@ def register(cli) -> None:
     p.add_argument("--delays", default=",".join(f"{d:g}" for d in DELAYS),
                    help="delays after fault clearing, s (default 0.149,0.5,1,2)")
     p.add_argument("--delay-ocs", default="base", help="OCs for section e: base | all | list")
+    p.add_argument("--delay-model", default="",
+                   help="section e: a delay-aware model (tac train on data sets of several "
+                        "--t-switch), decided with each delay beside delay-blind DIC "
+                        "(default per case: models/<case>/delay-aware if present)")
     p.add_argument("--n-decide", type=int, default=1000, help="decisions timed in section f")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -24,7 +24,7 @@ import torch
 from tac.errors import ArtifactError
 from tac.grid.features import FEATURES, LEGACY_FEATURES, check_features
 
-from .data import all_combos
+from .data import DELAY_FEATURE, all_combos
 from .features import Scaler, TargetScaler
 from .models import TANet, build_net
 
@@ -54,6 +54,21 @@ class TAModel:
     @property
     def n_features(self) -> int:
         return len(self.feature_names)
+
+    @property
+    def delay_aware(self) -> bool:
+        """Whether the model takes the switching delay tau (s) as its last input."""
+        return bool(self.feature_names) and self.feature_names[-1] == DELAY_FEATURE
+
+    @property
+    def y0_names(self) -> list[str]:
+        """The measured features (the inputs but the delay)."""
+        return self.feature_names[:-1] if self.delay_aware else list(self.feature_names)
+
+    @property
+    def switch_delays(self) -> list[float]:
+        """The switching delays (t_a - t_clear, s) of its training data ([] if not recorded)."""
+        return [float(v) for v in self.info.get("switch_delays", [])]
 
     def device(self) -> torch.device:
         return next(self.net.parameters()).device
@@ -131,8 +146,9 @@ def load_model(
 ) -> TAModel:
     """Load a model folder (or its model.json); refuse it if it does not match what is given.
 
-    case_hash, dc_ids (order matters), n_features and feature_names are checked when given;
-    ``features``: the y0 definition the caller forms (this build's by default; None: any).
+    case_hash, dc_ids (order matters), n_features and feature_names (the measured features:
+    a delay-aware model's delay input is not one of them) are checked when given; ``features``:
+    the y0 definition the caller forms (this build's by default; None: any).
     """
     path = Path(path)
     folder = path.parent if path.name == "model.json" else path
@@ -161,14 +177,14 @@ def load_model(
         raise ArtifactError(
             f"{mj}: model DC ids {d['dc_ids']} differ from the expected {list(dc_ids)}"
         )
-    if n_features is not None and n_features != len(d["feature_names"]):
+    names = list(d["feature_names"])
+    measured = names[:-1] if names and names[-1] == DELAY_FEATURE else names
+    if n_features is not None and n_features != len(measured):
         raise ArtifactError(
-            f"{mj}: model takes {len(d['feature_names'])} features, caller provides {n_features}"
+            f"{mj}: model takes {len(measured)} features, caller provides {n_features}"
         )
-    if feature_names is not None and list(feature_names) != list(d["feature_names"]):
-        diff = [
-            f"{a}!={b}" for a, b in zip(feature_names, d["feature_names"], strict=False) if a != b
-        ]
+    if feature_names is not None and list(feature_names) != measured:
+        diff = [f"{a}!={b}" for a, b in zip(feature_names, measured, strict=False) if a != b]
         raise ArtifactError(f"{mj}: feature names differ from the model's ({diff[:4] or 'length'})")
     try:
         net = build_net(d["structure"])

@@ -51,6 +51,8 @@ class PmuAugmenter:
         idx = np.asarray(idx)
         s = rng.integers(0, self.reports.shape[1], len(idx))
         y = self.noise.draw(self.y01[idx], self.reports[idx, s], rng)
+        if y.shape[1] < self.y0.shape[1]:  # columns past the measurements (the delay) as they are
+            y = np.column_stack([y, self.y0[idx, y.shape[1]:]])
         keep = rng.random(len(idx)) < self.clean
         y[keep] = self.y0[idx[keep]]
         return y

@@ -16,7 +16,7 @@ from tac.grid.features import check_features
 
 from .artifact import load_model, save_model
 from .augment import pmu_view
-from .data import EventTable
+from .data import DELAY_FEATURE, load_table
 from .report import breakdown, plot_curve, plot_events, write_event_csv, write_json, write_markdown
 from .splits import make_split
 from .studies import learning_curve
@@ -69,8 +69,11 @@ def cmd_train(a: argparse.Namespace) -> int:
     if a.threads:
         torch.set_num_threads(a.threads)
     t0 = time.perf_counter()
-    table = EventTable.from_dataset(a.data)
-    check_features(table.meta.features, f"data set {a.data}")  # a model must be usable online
+    table = load_table(a.data)
+    check_features(table.meta.features, f"data set {a.data[0]}")  # a model must be usable online
+    if table.delays is not None:
+        print(f"delay-aware: {len(a.data)} data sets, switching delays "
+              f"{sorted({float(v) for v in table.delays})} s (input {DELAY_FEATURE})")
     split = make_split(table, a.split, a.seed)
     print(split.describe(table))
     train = table.subset(split.train)
@@ -93,7 +96,7 @@ def cmd_train(a: argparse.Namespace) -> int:
         val_pmu=a.val_pmu,
         extra_info={
             "split": split.spec,
-            "dataset": str(a.data),
+            "dataset": ",".join(str(d) for d in a.data),
             "test_events": [table.event_ids[i] for i in split.test],
             "command": command,
         },
@@ -139,13 +142,13 @@ def cmd_train(a: argparse.Namespace) -> int:
 def cmd_evaluate(a: argparse.Namespace) -> int:
     if a.threads:
         torch.set_num_threads(a.threads)
-    table = EventTable.from_dataset(a.data)
+    table = load_table(a.data)
     model = load_model(
         a.model,
         features=table.meta.features,  # the model's y0 must be the data's
         case_hash=table.meta.case_hash,
         dc_ids=table.meta.dc_ids,
-        feature_names=table.feature_names,
+        feature_names=table.meta.feature_names,
     )
     spec = a.split or model.info.get("split", "none")
     split = make_split(table, spec, a.seed)
@@ -189,7 +192,9 @@ def cmd_evaluate(a: argparse.Namespace) -> int:
     header = {
         "model": model.model_id,
         "model path": str(a.model),
-        "dataset": str(a.data),
+        "dataset": ", ".join(str(d) for d in a.data),
+        "delay-aware": f"yes, trained on switching delays {model.switch_delays} s"
+        if model.delay_aware else f"no (trained for {model.switch_delays} s)",
         "case": f"{table.meta.case_id} ({table.meta.case_hash})",
         "split": spec,
         "fixed set": ",".join(a.fixed_set) if a.fixed_set else "all DCs on",
@@ -221,7 +226,9 @@ def register(cli) -> None:
         help="train a Total-Action approximator (CV over a grid) and save it",
         func=cmd_train,
     )
-    p.add_argument("--data", required=True, help="dataset folder (tac data generate)")
+    p.add_argument("--data", required=True, nargs="+",
+                   help="dataset folder (tac data generate); several that differ only in "
+                   "--t-switch: a delay-aware model (the switching delay is an input)")
     p.add_argument(
         "--out", required=True, help="model folder to write, e.g. models/<case>/structured"
     )
@@ -299,7 +306,8 @@ def register(cli) -> None:
         func=cmd_evaluate,
     )
     p.add_argument("--model", required=True, help="model folder")
-    p.add_argument("--data", required=True, help="dataset folder")
+    p.add_argument("--data", required=True, nargs="+",
+                   help="dataset folder; several (differing in t_switch): scored per delay")
     p.add_argument(
         "--split", default=None, help="split spec (default: the one the model was trained with)"
     )

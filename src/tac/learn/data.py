@@ -4,6 +4,11 @@
 combinations seen (normally all 2^n_c) and the matrix S[event, combination] with a mask of valid
 samples. Splits, scaling and metrics all work on events, so all combinations of an event stay
 together by construction.
+
+Delay-aware tables (:func:`load_table` on several data sets that differ only in the switching
+time t_a): one row per (event, switching delay tau = t_a - t_clear), y0 extended by the column
+:data:`DELAY_FEATURE` (s), so a model learns S(y0, tau, gamma). The rows of one event at every
+delay share its OC and fault, so OC and fault splits keep them together.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import numpy as np
 from tac.combos import all_combos, combo_codes  # noqa: F401  (re-exported)
 from tac.data.dataset import Dataset, DatasetMeta
 from tac.errors import ArtifactError
+
+DELAY_FEATURE = "tau_switch_s"  #: y0's last column in a delay-aware table / model
 
 
 @dataclass
@@ -35,6 +42,8 @@ class EventTable:
     # [E] (t [n], [a_gen, a_ref] [n, n_g + 1]): the bus angles y02 was read from (data sets
     # that keep them), None per event otherwise; for re-reading y02 (tac.learn.augment)
     angles: list[tuple[np.ndarray, np.ndarray] | None] = field(default_factory=list)
+    # [E] switching delay t_a - t_clear of each row, when y0 carries it (a delay-aware table)
+    delays: np.ndarray | None = None
 
     @property
     def t_clears(self) -> list[float]:
@@ -47,7 +56,7 @@ class EventTable:
 
     @property
     def feature_names(self) -> list[str]:
-        return self.meta.feature_names
+        return self.meta.feature_names + ([DELAY_FEATURE] if self.delays is not None else [])
 
     def subset(self, idx: np.ndarray | list[int]) -> EventTable:
         idx = np.asarray(idx, dtype=np.int64)
@@ -62,6 +71,7 @@ class EventTable:
             ocs=[self.ocs[i] for i in idx],
             info=[self.info[i] for i in idx] if self.info else [],
             angles=[self.angles[i] for i in idx] if self.angles else [],
+            delays=None if self.delays is None else self.delays[idx],
         )
 
     def combo_index(self, combo: np.ndarray) -> int:
@@ -105,3 +115,54 @@ class EventTable:
             angles=[(ev.extra["y02_t"], ev.extra["y02_angles"]) if "y02_angles" in ev.extra
                     else None for ev in events],
         )
+
+
+def switch_delay(meta: DatasetMeta) -> float:
+    """tau = t_a - t_clear of a data set (s), rounded to the microsecond."""
+    return round(meta.t_switch - meta.t_clear, 6)
+
+
+def delay_table(tables: list[EventTable]) -> EventTable:
+    """One delay-aware table from tables of the same plant, features and horizon whose
+    switching times differ (see the module doc); the first table's meta is kept."""
+    base = tables[0].meta
+    keep = {"created", "versions", "engine", "dc_design", "t_switch"}
+    seen: dict[float, int] = {}
+    for i, t in enumerate(tables):
+        if t.delays is not None:
+            raise ArtifactError("delay_table: the tables must be plain data sets")
+        if t.meta.model_dump(exclude=keep) != base.model_dump(exclude=keep) \
+                or t.meta.dc_design != base.dc_design:
+            raise ArtifactError(
+                f"data set {i + 1}: made on another plant, DCs, features or horizon than the "
+                f"first ({t.meta.case_name} vs {base.case_name}); only t_switch may differ")
+        tau = switch_delay(t.meta)
+        if tau in seen:
+            raise ArtifactError(f"data sets {seen[tau] + 1} and {i + 1} have the same switching "
+                                f"delay {tau:g} s")
+        seen[tau] = i
+        if not np.array_equal(t.combos, tables[0].combos):
+            raise ArtifactError(f"data set {i + 1}: other combinations than the first")
+    rows = []
+    for t in tables:
+        tau = switch_delay(t.meta)
+        rows.append(t.subset(np.arange(t.n_events)))
+        rows[-1].event_ids = [f"{e}@tau{tau:g}" for e in t.event_ids]
+        rows[-1].info = [{**i, "tau": tau} for i in t.info]
+        rows[-1].delays = np.full(t.n_events, tau)
+    cat = lambda name: [v for t in rows for v in getattr(t, name)]  # noqa: E731
+    delays = np.concatenate([t.delays for t in rows])
+    return EventTable(
+        meta=base, event_ids=cat("event_ids"),
+        y0=np.concatenate([np.column_stack([t.y0, t.delays]) for t in rows]),
+        combos=tables[0].combos, S=np.concatenate([t.S for t in rows]),
+        mask=np.concatenate([t.mask for t in rows]), faults=cat("faults"), ocs=cat("ocs"),
+        info=cat("info"), angles=cat("angles"), delays=delays)
+
+
+def load_table(paths: list[str | Path] | str | Path, min_ok: int = 2) -> EventTable:
+    """The table of one data set, or the delay-aware table of several (:func:`delay_table`)."""
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    tables = [EventTable.from_dataset(p, min_ok) for p in paths]
+    return tables[0] if len(tables) == 1 else delay_table(tables)

@@ -166,8 +166,12 @@ def breakdown(table: EventTable, rows: list[dict[str, float]]) -> list[str]:
     from .metrics import summarize
 
     lines = []
-    for name, keys in (("fault bus", table.faults), ("OC", table.ocs)):
-        groups = sorted(set(keys), key=lambda v: (len(v), v))
+    by = [("fault bus", table.faults), ("OC", table.ocs)]
+    if table.delays is not None:
+        by.insert(0, ("switching delay (s)", [f"{v:g}" for v in table.delays]))
+    for name, keys in by:
+        groups = sorted(set(keys), key=lambda v: (float(v),) if name.startswith("switching")
+                        else (len(v), v))
         if len(groups) < 2:
             continue
         lines += [

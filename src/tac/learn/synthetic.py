@@ -85,6 +85,7 @@ class SyntheticSystem:
         seed: int | None = None,
         faults: tuple[str, ...] | None = None,
         case_id: str = "synthetic",
+        t_switch: float = 2.55,
     ) -> Dataset:
         rng = np.random.default_rng(self.seed + 1 if seed is None else seed)
         faults = faults or self.faults
@@ -99,7 +100,7 @@ class SyntheticSystem:
             features=FEATURES.tag,  # stands in for the current definition
             t_fault=2.0,
             t_clear=2.05,
-            t_switch=2.55,
+            t_switch=t_switch,
             t_end=20.0,
             dt=1 / 30,
         )

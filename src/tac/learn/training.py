@@ -27,7 +27,7 @@ from tac.errors import ConfigError
 
 from .artifact import TAModel
 from .augment import make_augmenter, pmu_view
-from .data import EventTable
+from .data import EventTable, switch_delay
 from .features import Scaler, TargetScaler
 from .metrics import summarize, table_metrics
 from .models import EnsembleNet, MLPNet, StructuredNet, TANet
@@ -185,15 +185,21 @@ def as_model(
         case_id=meta.case_id,
         case_hash=meta.case_hash,
         dc_ids=list(meta.dc_ids),
-        feature_names=list(meta.feature_names),
+        feature_names=list(table.feature_names),
         info=info or {},
         features=meta.features,
     )
 
 
 def predict_table(model: TAModel, table: EventTable) -> np.ndarray:
-    """S_hat [E, K] on the table's combination columns."""
-    return model.predict_S(table.y0, table.combos)
+    """S_hat [E, K] on the table's combination columns. A delay-blind model on a delay-aware
+    table is given the measured features only: its pick is the same at every delay."""
+    y0 = table.y0
+    if table.delays is not None and not model.delay_aware:
+        y0 = y0[:, :-1]
+    elif model.delay_aware and table.delays is None:
+        y0 = np.column_stack([y0, np.full(table.n_events, switch_delay(table.meta))])
+    return model.predict_S(y0, table.combos)
 
 
 def special_columns(table: EventTable, fixed_set: list[str] | None = None) -> tuple[int, int]:
@@ -338,6 +344,8 @@ def fit(
         "cv_val_pmu": val_pmu,
         "loss_history": hist[:: max(1, len(hist) // 100)],
         "train_events": list(table.event_ids),
+        "switch_delays": sorted({float(v) for v in table.delays}) if table.delays is not None
+        else [switch_delay(table.meta)],
         "train_seconds": time.perf_counter() - t0,
         "versions": {"torch": torch.__version__, "numpy": np.__version__},
     }

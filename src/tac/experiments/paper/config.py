@@ -16,7 +16,8 @@ SECTIONS = tuple(SECTION_MODULES)
 CASE_DEFAULTS = {
     "wecc179": {"faults_a": [157, 69], "cases_b": [("OC2", 107), ("OC10", 154), ("OC6", 85)],
                 "gen_train_faults": [13, 7],
-                "heldout_model": "models/wecc179/eval/ocs-OC6-OC10/structured-ens5"},
+                "heldout_model": "models/wecc179/eval/ocs-OC6-OC10/structured-ens5",
+                "delay_model": "models/wecc179/delay-aware"},
 }
 DELAYS = (0.149, 0.5, 1.0, 2.0)
 
@@ -41,6 +42,7 @@ class PaperConfig:
     lc_data: str = ""  # default --data; e.g. a data set of sampled OCs (tac data generate --random-ocs)
     delays: str = ",".join(f"{d:g}" for d in DELAYS)
     delay_ocs: str = "base"
+    delay_model: str = ""  # section e: a delay-aware model (default per case, if it exists)
     n_decide: int = 1000
     heldout_model: str = ""  # section h: a model trained without some OCs (default per case)
     compare: str = ""  # section h: other reports (of other DC designs), comma separated

@@ -39,6 +39,7 @@ class Context:
     fixed_code: int
     out: Path
     _plant: tuple[str, Any] | None = None
+    _table: Any = None
     mbc_rows: dict[str, dict] = field(default_factory=dict)
 
     @property
@@ -80,6 +81,27 @@ class Context:
 
         ev = next(e for (o, _), e in self.events.items() if o == oc_name)
         return OperatingCondition.from_dict(ev.oc)
+
+    def table(self):
+        """The data set as a :class:`tac.learn.EventTable` (read once)."""
+        from tac.learn.data import EventTable
+
+        if self._table is None:
+            self._table = EventTable.from_dataset(self.ds)
+        return self._table
+
+    def other_model(self, path: str, flag: str):
+        """Another model of this data set's plant and features (``flag`` names it in errors)."""
+        from tac.learn.artifact import load_model
+
+        if not Path(path).exists():
+            raise ConfigError(f"{flag} {path}: model folder not found")
+        try:
+            return load_model(path, case_hash=self.ds.meta.case_hash,
+                              dc_ids=list(self.ds.meta.dc_ids),
+                              feature_names=list(self.ds.meta.feature_names))
+        except ArtifactError as exc:
+            raise ConfigError(f"{flag} {path}: {exc}") from exc
 
     def plant(self, oc_name: str):
         """The batch plant of one OC (one kept at a time)."""

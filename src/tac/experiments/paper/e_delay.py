@@ -1,4 +1,5 @@
-"""e. Delay robustness, offline: DIC switched at t_clear + tau, communication loss, fixed set."""
+"""e. Delay robustness, offline: DIC switched at t_clear + tau, communication loss, fixed set;
+with a delay-aware model (``--delay-model``), its decision for each tau beside delay-blind DIC."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from tac.combos import all_combos
 from tac.errors import ConfigError
 
 from . import plots
-from .config import floats
+from .config import CASE_DEFAULTS, floats
 from .context import Context
 from .reference import PAPER, paper_case
 
@@ -19,9 +20,33 @@ ROWS = {"loss": "communication loss (no DC)",
         "fixed_pre": "fixed set on from before the fault (as deployed)"}
 
 
+AWARE = "aware:"  #: summary key prefix of delay-aware DIC at a delay (aware:<tau>)
+
+
 def is_delay(key: str) -> bool:
-    """Whether summary row `key` is DIC switched at t_clear + tau (key = tau)."""
-    return key not in ROWS
+    """Whether summary row `key` is delay-blind DIC switched at t_clear + tau (key = tau)."""
+    return key not in ROWS and not key.startswith(AWARE)
+
+
+def row_name(key: str) -> str:
+    if key.startswith(AWARE):
+        return f"delay-aware DIC, tau = {key[len(AWARE):]} s"
+    return f"DIC, tau = {key} s" if is_delay(key) else ROWS[key]
+
+
+def delay_model(ctx: Context):
+    """The delay-aware model of section e (--delay-model, else the case's default if present),
+    or None."""
+    from pathlib import Path
+
+    path = ctx.cfg.delay_model or CASE_DEFAULTS.get(ctx.case.case_id, {}).get("delay_model")
+    if not path or (not ctx.cfg.delay_model and not Path(path).exists()):
+        return None
+    model = ctx.other_model(path, "--delay-model")
+    if not model.delay_aware:
+        raise ConfigError(f"--delay-model {path}: model {model.model_id!r} does not take the "
+                          "switching delay (train it on data sets of several --t-switch)")
+    return path, model
 
 
 def _taus(ctx: Context) -> list[float]:
@@ -33,8 +58,9 @@ def _taus(ctx: Context) -> list[float]:
     return taus
 
 
-def _oc_rows(ctx: Context, oc: str, taus: list[float]) -> list[dict]:
-    """S of no DC, the fixed set and DIC (at t_switch and at each t_clear + tau) per fault."""
+def _oc_rows(ctx: Context, oc: str, taus: list[float], aware=None) -> list[dict]:
+    """S of no DC, the fixed set and DIC (at t_switch and at each t_clear + tau) per fault;
+    with ``aware`` (a Coordinator of a delay-aware model) its pick for each tau too."""
     from tac.grid.batch import run_events
     from tac.grid.fault import Fault
 
@@ -43,10 +69,13 @@ def _oc_rows(ctx: Context, oc: str, taus: list[float]) -> list[dict]:
     faults = [Fault(**ev.fault) for ev in evs]
     dic = [ctx.coord.decide(ev.y0).code for ev in evs]
     uniq = sorted(set(dic))
+    picks = {tau: [aware.decide(ev.y0, delay=tau).code for ev in evs] for tau in taus} \
+        if aware is not None else {}
     plant = ctx.plant(oc)
     ref_codes = list(dict.fromkeys([0, ctx.fixed_code] + uniq))
     ref = run_events(plant, faults, nc[ref_codes], t_switch=sp.t_switch, raise_pre=False)
-    per_tau = {tau: run_events(plant, faults, nc[uniq], t_switch=sp.t_clear + tau,
+    codes = {tau: sorted(set(uniq) | set(picks.get(tau, []))) for tau in taus}
+    per_tau = {tau: run_events(plant, faults, nc[codes[tau]], t_switch=sp.t_clear + tau,
                                raise_pre=False) for tau in taus}
     fixed = nc[[ctx.fixed_code]]
     pre = run_events(plant, faults, fixed, t_switch=sp.t_switch, raise_pre=False,
@@ -54,8 +83,15 @@ def _oc_rows(ctx: Context, oc: str, taus: list[float]) -> list[dict]:
     rows = []
     for i, ev in enumerate(evs):
         S_none = float(ref[i].S[ref_codes.index(0)])
-        d = {f"{tau:g}": float(per_tau[tau][i].S[uniq.index(dic[i])]) for tau in taus}
-        rows.append({"oc": oc, "fault_bus": ev.bus, "dic": dic[i], "S_none": S_none,
+        d = {f"{tau:g}": float(per_tau[tau][i].S[codes[tau].index(dic[i])]) for tau in taus}
+        if picks:
+            rows_aware = {f"{tau:g}": float(per_tau[tau][i].S[codes[tau].index(picks[tau][i])])
+                          for tau in taus}
+            extra = {"aware": {f"{tau:g}": picks[tau][i] for tau in taus},
+                     "S_aware": rows_aware}
+        else:
+            extra = {}
+        rows.append({**extra, "oc": oc, "fault_bus": ev.bus, "dic": dic[i], "S_none": S_none,
                      "S_fixed": float(ref[i].S[ref_codes.index(ctx.fixed_code)]),
                      "S_fixed_pre": float(pre[i].S[0]),
                      "S_dic_t_switch": float(ref[i].S[ref_codes.index(dic[i])]), "S_dic": d,
@@ -79,6 +115,9 @@ def _row(rows: list[dict], S) -> dict:
 
 def _summary(rows: list[dict], taus: list[float]) -> dict:
     summ = {f"{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_dic"][k]) for tau in taus}
+    if rows and "S_aware" in rows[0]:
+        summ.update({f"{AWARE}{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_aware"][k])
+                     for tau in taus})
     summ["loss"] = _row(rows, lambda r: r["S_none"])
     summ["fixed_pre"] = _row(rows, lambda r: r["S_fixed_pre"])
     return summ
@@ -88,13 +127,20 @@ def run(ctx: Context) -> dict:
     from tqdm import tqdm
 
     sp = ctx.case.spec
+    from tac.coordinate import Coordinator
+
     taus = _taus(ctx)
+    dm = delay_model(ctx)
+    aware = Coordinator(dm[1], threads=1) if dm else None
     rows = []
     for oc in tqdm(ctx.oc_set(ctx.cfg.delay_ocs, "--delay-ocs"), desc="e: delays",
                    disable=not ctx.cfg.progress):
-        rows += _oc_rows(ctx, oc, taus)
+        rows += _oc_rows(ctx, oc, taus, aware)
     res = {"taus": taus, "rows": rows, "summary": _summary(rows, taus), "t_switch": sp.t_switch,
-           "t_clear": sp.t_clear, "figures": [FIGURE]}
+           "t_clear": sp.t_clear, "figures": [FIGURE],
+           "model": {"id": ctx.model.model_id, "switch_delays": ctx.model.switch_delays},
+           "delay_model": {"path": dm[0], "id": dm[1].model_id,
+                           "switch_delays": dm[1].switch_delays} if dm else None}
     _plot(ctx, res)
     return res
 
@@ -105,6 +151,9 @@ def _plot(ctx: Context, res: dict) -> None:
     s = res["summary"]
     ax[0].plot(taus, [s[f"{t:g}"]["mean_vs_fixed_pct"] for t in taus], "o-",
                label="ours: DIC at t_clear + tau")
+    if res.get("delay_model"):
+        ax[0].plot(taus, [s[f"{AWARE}{t:g}"]["mean_vs_fixed_pct"] for t in taus], "^-",
+                   color="tab:purple", label="ours: delay-aware DIC at t_clear + tau")
     ax[0].axhline(s["loss"]["mean_vs_fixed_pct"], color="tab:red", ls=":",
                   label="ours: communication loss (no DC)")
     ax[0].axhline(s["fixed_pre"]["mean_vs_fixed_pct"], color="tab:green", ls="--",
@@ -154,8 +203,14 @@ def render(res: dict, info: dict) -> list[str]:
          "| worse than fixed at t_a | worse than fixed before | worse than no DC "
          "| paper (vs fixed set) |", "|---|---:|---:|---:|---:|---:|---:|---|"]
     wecc = paper_case(info["case"])
+    dm = res.get("delay_model")
+    if dm:
+        L[0] += (f" Delay-blind DIC is `{res['model']['id']}` (trained for switching at "
+                 f"{res['model']['switch_delays']} s after clearing: one pick per event); "
+                 f"delay-aware DIC is `{dm['id']}` (`{dm['path']}`, trained on switching delays "
+                 f"{dm['switch_delays']} s), asked for each tau (clipped to that range).")
     for k, s in res["summary"].items():
-        name = f"DIC, tau = {k} s" if is_delay(k) else ROWS[k]
+        name = row_name(k)
         pre = (f"{s['mean_vs_fixed_pre_pct']:+.1f} %" if "mean_vs_fixed_pre_pct" in s else "-")
         wpre = (f"{s['worse_than_fixed_pre']}/{s['n']}" if "worse_than_fixed_pre" in s else "-")
         L.append(f"| {name} | {s['mean_vs_fixed_pct']:+.1f} % | {pre} | "

@@ -5,7 +5,7 @@ Unlike the others this section runs on the stored results, not on the context: `
 
 from __future__ import annotations
 
-from .e_delay import is_delay
+from .e_delay import AWARE, is_delay
 from .reference import PAPER, paper_case
 from .schemes import worse
 
@@ -153,6 +153,15 @@ def _e(e: dict, wecc: bool) -> list[str]:
                  "vs the paper's baseline, the fixed set switched at t_a); against it DIC "
                  + ("loses on the mean from tau = " + ", ".join(f"{k} s" for k in late)
                     if late else "wins on the mean at every delay") + ".")
+    aware = {k[len(AWARE):]: v for k, v in s.items() if k.startswith(AWARE)}
+    if aware and pre:
+        gain = [f"tau {k} s {v['mean_vs_fixed_pre_pct']:+.1f} % (blind "
+                f"{s[k]['mean_vs_fixed_pre_pct']:+.1f} %)" for k, v in aware.items() if k in s]
+        lose = [k for k, v in aware.items() if v["mean_vs_fixed_pre_pct"] < 0]
+        B.append("Delay-aware DIC (the switching delay as an input) against the fixed set on "
+                 "before the fault: " + ", ".join(gain) + "; it "
+                 + ("still loses on the mean at tau = " + ", ".join(f"{k} s" for k in lose)
+                    if lose else "wins on the mean at every delay") + ".")
     return B
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tac.errors import ArtifactError, ConfigError
+from tac.errors import ConfigError
 
 from . import plots
 from .config import CASE_DEFAULTS
@@ -29,32 +29,22 @@ def _stored(ctx: Context, key: str) -> dict | None:
 
 
 def heldout_metrics(ctx: Context, path: str) -> dict:
-    """Spearman, top-1 and regret of the model at ``path`` on the events it was not trained on."""
-    from tac.coordinate import Coordinator
-    from tac.learn.artifact import load_model
-    from tac.learn.metrics import spearman
+    """Spearman, top-1 and regret of the model at ``path`` on the events it was not trained on
+    (:func:`tac.learn.evaluate_model` on those events of the data set)."""
+    from tac.learn.training import evaluate_model
 
-    try:
-        model = load_model(path, case_hash=ctx.ds.meta.case_hash, dc_ids=list(ctx.ds.meta.dc_ids),
-                           feature_names=list(ctx.ds.meta.feature_names))
-    except ArtifactError as exc:
-        raise ConfigError(f"--heldout-model {path}: {exc}") from exc
+    model = ctx.other_model(path, "--heldout-model")
     test = set(model.info.get("test_events") or [])
-    evs = [e for e in ctx.events.values() if e.event_id in test]
-    if not evs:
+    table = ctx.table()
+    idx = [i for i, e in enumerate(table.event_ids) if e in test]
+    if not idx:
         raise ConfigError(f"--heldout-model {path}: none of its test events (split "
                           f"{model.info.get('split')!r}) is in {ctx.cfg.data}")
-    coord = Coordinator(model, threads=1)
-    rho, top1, regret = [], [], []
-    for ev in evs:
-        d = coord.decide(ev.y0)
-        rho.append(spearman(np.asarray(d.S_hat_all), ev.S))
-        best = int(np.nanargmin(ev.S))
-        top1.append(d.code == best)
-        regret.append(100 * (ev.S[d.code] / ev.S[best] - 1))
-    return {"model": path, "split": model.info.get("split"), "n": len(evs),
-            "spearman_mean": float(np.nanmean(rho)), "spearman_min": float(np.nanmin(rho)),
-            "top1": float(np.mean(top1)), "regret_mean_pct": float(np.mean(regret)),
+    rows, s, _ = evaluate_model(model, table.subset(idx), list(ctx.case.spec.fixed_set))
+    regret = [100 * r["regret"] for r in rows if np.isfinite(r["regret"])]
+    return {"model": path, "split": model.info.get("split"), "n": len(idx),
+            "spearman_mean": s["mean_spearman"], "spearman_min": s["min_spearman"],
+            "top1": s["mean_top1"], "regret_mean_pct": float(np.mean(regret)),
             "regret_max_pct": float(np.max(regret))}
 
 
