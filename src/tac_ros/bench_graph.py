@@ -64,7 +64,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     case = load_case(case_name)
     model_dir = Path(model_path) if model_path else root / "models" / case.case_id / "default"
     model = load_model(model_dir, case_hash=case.hash)
-    tie, gens = parse_feature_names(model.feature_names)
+    tie, gens = parse_feature_names(model.y0_names)
     y0s = realistic_y0(case, events)
     wall = ["-p", "use_sim_time:=false", "-p", f"case:={case_name}"]
     keys = ephemeral_keypair()  # signed commands, as in a graph with `keys: auto`

@@ -87,11 +87,13 @@ def run(args: argparse.Namespace) -> int:
             q_log = r["summary"]["q_log"]
             rows.append({"delay": d.name, "rep": rep, "S": r["summary"]["S"],
                          "q": [int(v) for v in dec.q] if dec else None,
+                         "decided_for": _decided_for(dec),
                          "applied_at": min((t for t, _, _ in q_log), default=None),
                          "q_log": q_log, "wall_s": r["wall_s"],
                          "lockstep": r["summary"].get("lockstep")})
             traces.setdefault(d.name, (r["t"], r["E"], r["summary"]["t0"]))
-            print(f"    S={rows[-1]['S']:.5g} q={rows[-1]['q']} applied at "
+            print(f"    S={rows[-1]['S']:.5g} q={rows[-1]['q']} decided for tau="
+                  f"{rows[-1]['decided_for']} applied at "
                   f"{rows[-1]['applied_at']}", flush=True)
     fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
     chosen = next((r["q"] for r in rows if r["q"]), [0] * len(case.dc_ids))
@@ -111,6 +113,12 @@ def run(args: argparse.Namespace) -> int:
           f"max_repeat_spread_pct={worst:.3f} "
           f"identical_q_logs={sum(same_steps.values())}/{len(same_steps)}")
     return 0
+
+
+def _decided_for(dec) -> float | None:
+    """The switching delay a delay-aware model decided for (None: delay-blind, no decision)."""
+    v = float(getattr(dec, "switch_delay_s", float("nan"))) if dec is not None else float("nan")
+    return v if np.isfinite(v) else None
 
 
 def _slug(s: str) -> str:
@@ -195,20 +203,25 @@ def _write(path, exp, cfg_path, case, bus, rows, base, spread, same_steps, wall)
              f"{exp.repeats} repeat(s), {wall:.0f} s wall in all). The delay is the agents' "
              "injected command latency in sim time, on top of the supervisor's lag time and the "
              f"graph's own latency; {mode}.", "",
-             "| delay | repeat | q | applied at (s) | Total Action | vs no DC | vs fixed set at "
-             "clearing | vs fixed set on before the fault | wall (s) |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+             "| delay | repeat | q | decided for tau (s) | applied at (s) | Total Action | vs no DC "
+             "| vs fixed set at clearing | vs fixed set on before the fault | wall (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         q = "".join(map(str, r["q"])) if r["q"] else "-"
         at = f"{r['applied_at']:.3f}" if r["applied_at"] is not None else "never"
         dropped = (r.get("lockstep") or {}).get("dropped")
         note = f" (lockstep dropped {', '.join(dropped)})" if dropped else ""
-        lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {at}{note} | {r['S']:.5g} | "
+        tau = "blind" if r.get("decided_for") is None else f"{r['decided_for']:.3f}"
+        lines.append(f"| {r['delay']} | {r['rep'] + 1} | {q} | {tau} | {at}{note} | "
+                     f"{r['S']:.5g} | "
                      + " | ".join(f"{100 * (1 - r['S'] / base[k]):.1f} %"
                                   for k in ("none", "fixed", "fixed_pre")) +
                      f" | {r['wall_s']:.0f} |")
     fixed = ", ".join(case.spec.fixed_set) or "none"
-    lines += ["", f"No DC: S = {base['none']:.5g}; fixed set ({fixed}) switched at fault "
+    lines += ["", "Decided for tau: the switching delay after clearing a delay-aware model was "
+              "asked for (the coordinator's `expected_latency`, tac.runtime.switch_delay; "
+              "clipped to its training delays); blind: a delay-blind model.", "",
+              f"No DC: S = {base['none']:.5g}; fixed set ({fixed}) switched at fault "
               f"clearing: S = {base['fixed']:.5g}; the same fixed set on from before the fault (as "
               f"deployed in practice): S = {base['fixed_pre']:.5g}. Each simulated on the plant's "
               "own stepping path (tac.experiments.compare.counterfactuals).", ""]

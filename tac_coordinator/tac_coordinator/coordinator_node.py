@@ -242,8 +242,8 @@ class CoordinatorNode(Node):
     def _decide(self, cap: CapturedY0) -> None:
         now = self.now()
         mask = self.roster.available(now)
-        tau = self.switch_delay.expected(
-            now - cap.t_clear, [dc for dc, m in zip(self.model.dc_ids, mask, strict=True) if m])
+        live = [dc for dc, m in zip(self.model.dc_ids, mask, strict=True) if m]
+        tau = self.switch_delay.expected(now - cap.t_clear, live)
         try:
             d = self.coord.decide(cap.y0, mask, delay=tau)
         except ConfigError as exc:
@@ -255,7 +255,7 @@ class CoordinatorNode(Node):
             decision_id=self.decision_id, event_id=self.event_id, dc_ids=list(d.dc_ids),
             q=[float(v) for v in d.q], ta_chosen=d.S_hat_chosen, ta_all_off=d.S_hat_all_off,
             excluded_dc_ids=list(d.excluded), inference_time_s=d.inference_ms * 1e-3,
-            model_id=d.model_id)
+            model_id=d.model_id, switch_delay_s=float(d.extra.get("delay_s", float("nan"))))
         if d.S_hat_all is not None:
             ok = np.isfinite(d.S_hat_all)
             msg.ta_candidates = [float(v) for v in d.S_hat_all[ok]]
@@ -282,7 +282,9 @@ class CoordinatorNode(Node):
             f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms "
             f"({d.cpu_ms:.2f} ms CPU)"
             + (f", for switching {d.extra['delay_s']:.3f} s after clearing (expected "
-               f"{tau:.3f} s)" if "delay_s" in d.extra else ""))
+               f"{tau:.3f} s" + ("" if self.switch_delay.measured_any(live) else
+                                 ": no agent has confirmed a command latency yet") + ")"
+               if "delay_s" in d.extra else ""))
 
     def _command(self, dc: str, decision_id: int, q: float, stamp) -> None:
         cmd = SwitchCommand(decision_id=decision_id, dc_id=dc, q=float(q))

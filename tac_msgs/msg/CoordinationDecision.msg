@@ -11,6 +11,8 @@ uint8[] candidates          # evaluated combinations, row-major [n_candidates x 
 string[] excluded_dc_ids    # out of service or silent: forced off, left out of the search
 float64 inference_time_s
 string model_id
+float64 switch_delay_s      # the switching delay (s after clearing) a delay-aware model decided
+                            # for (tac.runtime.switch_delay); NaN: a delay-blind model
 # Authentication (tac.runtime.auth): the coordinator's Ed25519 signature over key_id, decision_id,
 # event_id, dc_ids, q and header.stamp (not the estimates).
 string key_id

@@ -97,7 +97,9 @@ def test_a_delay_blind_model_gives_one_pick_at_every_delay(sets):
 def test_switch_delay_measured_and_configured():
     m = SwitchDelay.parse("measured")
     assert m.expected(0.17, ["a", "b"]) == pytest.approx(0.17)  # no agent heard yet
+    assert not m.measured_any(["a", "b"])
     m.heard("a", 1.0)
+    assert m.measured_any(["a", "b"]) and not m.measured_any(["b"])
     m.heard("b", float("nan"))  # ignored
     assert m.expected(0.17, ["a", "b"]) == pytest.approx(1.17)
     assert m.expected(0.17, ["b"]) == pytest.approx(0.17)  # a is out of service

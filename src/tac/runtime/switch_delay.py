@@ -48,6 +48,10 @@ class SwitchDelay:
             return self.fixed
         return max((self.latency.get(d, 0.0) for d in dc_ids), default=0.0)
 
+    def measured_any(self, dc_ids: Iterable[str]) -> bool:
+        """Whether a configured latency or one confirmed by any of ``dc_ids`` is known."""
+        return self.fixed is not None or any(d in self.latency for d in dc_ids)
+
     def expected(self, elapsed_s: float, dc_ids: Iterable[str]) -> float:
         """tau for a decision made ``elapsed_s`` after clearing, switching ``dc_ids``."""
         return max(0.0, elapsed_s) + self.command_latency(dc_ids)
