@@ -12,7 +12,7 @@ DD=data/wecc179-delay
 TAUS="0.2 1 1.5 2"
 M=models/wecc179
 R=reports/learn/wecc179
-ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 300 --batch-size 4 --augment pmu --quiet --folds 1 --ensemble 5"
+ST="--arch structured --width 64 --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 200 --batch-size 4 --augment pmu --quiet --folds 1 --ensemble 5"
 
 # 0. the data sets (about 9 minutes each here; resumable)
 for tau in $TAUS; do
@@ -23,8 +23,8 @@ SETS="$D $(for tau in $TAUS; do printf '%s ' $DD/tau$tau; done)"
 # 1. the delay-aware model on the held-out-OC split (OC6, OC10 held out), then on every event
 rm -rf $M/eval/ocs-OC6-OC10/delay-aware-ens5.new $M/delay-aware.new
 tac train --data $SETS --out $M/eval/ocs-OC6-OC10/delay-aware-ens5.new --split "ocs:OC6,OC10" $ST --threads 1
-tac train --data $SETS --out $M/delay-aware.new --split none $ST --threads 2
+tac train --data $SETS --out $M/delay-aware.new --split none $ST --threads 1
 for m in $M/eval/ocs-OC6-OC10/delay-aware-ens5 $M/delay-aware; do rm -rf $m && mv $m.new $m; done
 # 2. held-out OCs scored per switching delay: the delay-aware model and the delay-blind one
-tac evaluate --model $M/eval/ocs-OC6-OC10/delay-aware-ens5 --data $SETS --out $R/delay/ocs-OC6-OC10-delay-aware --quiet --threads 1
-tac evaluate --model $M/eval/ocs-OC6-OC10/structured-ens5 --data $SETS --split "ocs:OC6,OC10" --out $R/delay/ocs-OC6-OC10-delay-blind --quiet --threads 1
+tac evaluate --model $M/eval/ocs-OC6-OC10/delay-aware-ens5 --data $SETS --out $R/delay/ocs-OC6-OC10-delay-aware --fixed-set dc63,dc79,dc107,dc140 --quiet --threads 1
+tac evaluate --model $M/eval/ocs-OC6-OC10/structured-ens5 --data $SETS --split "ocs:OC6,OC10" --out $R/delay/ocs-OC6-OC10-delay-blind --fixed-set dc63,dc79,dc107,dc140 --quiet --threads 1

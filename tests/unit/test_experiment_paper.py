@@ -281,11 +281,12 @@ def test_designs_section_puts_other_reports_beside_this_one(report_af, tmp_path)
 
 
 def test_delay_section_puts_delay_aware_dic_beside_delay_blind():
-    from tac.experiments.paper.e_delay import AWARE, _summary, render, row_name
+    from tac.experiments.paper.e_delay import AWARE, BEST, _summary, render, row_name
 
     rows = [{"oc": "OC2", "fault_bus": b, "dic": 3, "S_none": 1.0, "S_fixed": 0.8,
              "S_fixed_pre": 0.6, "S_dic_t_switch": 0.7, "S_dic": {"0.5": 0.7, "2": 0.9},
-             "S_loss": 1.0, "aware": {"0.5": 3, "2": 1}, "S_aware": {"0.5": 0.7, "2": sa}}
+             "S_loss": 1.0, "aware": {"0.5": 3, "2": 1}, "S_aware": {"0.5": 0.7, "2": sa},
+             "S_best": {"0.5": 0.7, "2": 0.62}}
             for b, sa in ((5, 0.5), (6, 0.55))]
     s = _summary(rows, [0.5, 2.0])
     assert s[f"{AWARE}2"]["worse_than_fixed_pre"] == 0 and s["2"]["worse_than_fixed_pre"] == 2
@@ -295,5 +296,7 @@ def test_delay_section_puts_delay_aware_dic_beside_delay_blind():
            "delay_model": {"path": "models/x", "id": "aware-id", "switch_delays": [0.2, 2.0]}}
     text = "\n".join(render(res, {"case": "kundur"}))
     assert row_name(f"{AWARE}2") in text and "`aware-id`" in text
+    assert row_name(f"{BEST}2") in text and s[f"{BEST}2"]["worse_than_fixed_pre"] == 2
     g = "\n".join(g_differences._e({"summary": s, "t_switch": 2.55}, False))
     assert "Delay-aware DIC" in g and "tau 2 s +12.5 % (blind -50.0 %)" in g
+    assert "Even the best combination for the delay" in g and "2 s (-3.3 %)" in g

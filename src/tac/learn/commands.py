@@ -194,7 +194,8 @@ def cmd_evaluate(a: argparse.Namespace) -> int:
         "model path": str(a.model),
         "dataset": ", ".join(str(d) for d in a.data),
         "delay-aware": f"yes, trained on switching delays {model.switch_delays} s"
-        if model.delay_aware else f"no (trained for {model.switch_delays} s)",
+        if model.delay_aware else "no (trained for one switching delay"
+        + (f", {model.switch_delays[0]:g} s)" if model.switch_delays else ")"),
         "case": f"{table.meta.case_id} ({table.meta.case_hash})",
         "split": spec,
         "fixed set": ",".join(a.fixed_set) if a.fixed_set else "all DCs on",

@@ -178,15 +178,16 @@ def breakdown(table: EventTable, rows: list[dict[str, float]]) -> list[str]:
             f"### By {name}",
             "",
             f"| {name} | events | Spearman | top-1 | mean regret | DIC red. vs none "
-            "| fixed red. vs none |",
-            "|---|---|---|---|---|---|---|",
+            "| best red. vs none | fixed red. vs none |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for g in groups:
             s = summarize([r for r, k in zip(rows, keys, strict=True) if k == g])
             lines.append(
                 f"| {g} | {int(s['n_events'])} | {fmt(s['mean_spearman'])} | "
                 f"{fmt(s['mean_top1'], True)} | {fmt(s['mean_regret'], True)} | "
-                f"{fmt(s['mean_red_vs_none'], True)} | {fmt(s['mean_red_fixed_vs_none'], True)} |"
+                f"{fmt(s['mean_red_vs_none'], True)} | {fmt(s['mean_red_best_vs_none'], True)} | "
+                f"{fmt(s['mean_red_fixed_vs_none'], True)} |"
             )
         lines.append("")
     if table.n_events <= 60:

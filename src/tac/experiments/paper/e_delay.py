@@ -21,16 +21,19 @@ ROWS = {"loss": "communication loss (no DC)",
 
 
 AWARE = "aware:"  #: summary key prefix of delay-aware DIC at a delay (aware:<tau>)
+BEST = "best:"  #: summary key prefix of the best combination for a delay (best:<tau>)
 
 
 def is_delay(key: str) -> bool:
     """Whether summary row `key` is delay-blind DIC switched at t_clear + tau (key = tau)."""
-    return key not in ROWS and not key.startswith(AWARE)
+    return key not in ROWS and not key.startswith((AWARE, BEST))
 
 
 def row_name(key: str) -> str:
     if key.startswith(AWARE):
         return f"delay-aware DIC, tau = {key[len(AWARE):]} s"
+    if key.startswith(BEST):
+        return f"best combination for tau = {key[len(BEST):]} s (oracle)"
     return f"DIC, tau = {key} s" if is_delay(key) else ROWS[key]
 
 
@@ -74,23 +77,21 @@ def _oc_rows(ctx: Context, oc: str, taus: list[float], aware=None) -> list[dict]
     plant = ctx.plant(oc)
     ref_codes = list(dict.fromkeys([0, ctx.fixed_code] + uniq))
     ref = run_events(plant, faults, nc[ref_codes], t_switch=sp.t_switch, raise_pre=False)
-    codes = {tau: sorted(set(uniq) | set(picks.get(tau, []))) for tau in taus}
-    per_tau = {tau: run_events(plant, faults, nc[codes[tau]], t_switch=sp.t_clear + tau,
-                               raise_pre=False) for tau in taus}
+    # every combination at each tau: DIC's picks and the best combination for that delay
+    per_tau = {tau: run_events(plant, faults, nc, t_switch=sp.t_clear + tau, raise_pre=False)
+               for tau in taus}
     fixed = nc[[ctx.fixed_code]]
     pre = run_events(plant, faults, fixed, t_switch=sp.t_switch, raise_pre=False,
                      pre_combo=fixed[0])
     rows = []
     for i, ev in enumerate(evs):
         S_none = float(ref[i].S[ref_codes.index(0)])
-        d = {f"{tau:g}": float(per_tau[tau][i].S[codes[tau].index(dic[i])]) for tau in taus}
+        d = {f"{tau:g}": float(per_tau[tau][i].S[dic[i]]) for tau in taus}
+        extra = {"S_best": {f"{tau:g}": float(np.nanmin(per_tau[tau][i].S)) for tau in taus}}
         if picks:
-            rows_aware = {f"{tau:g}": float(per_tau[tau][i].S[codes[tau].index(picks[tau][i])])
-                          for tau in taus}
-            extra = {"aware": {f"{tau:g}": picks[tau][i] for tau in taus},
-                     "S_aware": rows_aware}
-        else:
-            extra = {}
+            extra.update(aware={f"{tau:g}": picks[tau][i] for tau in taus},
+                         S_aware={f"{tau:g}": float(per_tau[tau][i].S[picks[tau][i]])
+                                  for tau in taus})
         rows.append({**extra, "oc": oc, "fault_bus": ev.bus, "dic": dic[i], "S_none": S_none,
                      "S_fixed": float(ref[i].S[ref_codes.index(ctx.fixed_code)]),
                      "S_fixed_pre": float(pre[i].S[0]),
@@ -117,6 +118,9 @@ def _summary(rows: list[dict], taus: list[float]) -> dict:
     summ = {f"{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_dic"][k]) for tau in taus}
     if rows and "S_aware" in rows[0]:
         summ.update({f"{AWARE}{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_aware"][k])
+                     for tau in taus})
+    if rows and "S_best" in rows[0]:
+        summ.update({f"{BEST}{tau:g}": _row(rows, lambda r, k=f"{tau:g}": r["S_best"][k])
                      for tau in taus})
     summ["loss"] = _row(rows, lambda r: r["S_none"])
     summ["fixed_pre"] = _row(rows, lambda r: r["S_fixed_pre"])
@@ -154,6 +158,9 @@ def _plot(ctx: Context, res: dict) -> None:
     if res.get("delay_model"):
         ax[0].plot(taus, [s[f"{AWARE}{t:g}"]["mean_vs_fixed_pct"] for t in taus], "^-",
                    color="tab:purple", label="ours: delay-aware DIC at t_clear + tau")
+    if f"{BEST}{taus[0]:g}" in s:
+        ax[0].plot(taus, [s[f"{BEST}{t:g}"]["mean_vs_fixed_pct"] for t in taus], "v:",
+                   color="tab:gray", label="ours: best combination for tau (oracle)")
     ax[0].axhline(s["loss"]["mean_vs_fixed_pct"], color="tab:red", ls=":",
                   label="ours: communication loss (no DC)")
     ax[0].axhline(s["fixed_pre"]["mean_vs_fixed_pct"], color="tab:green", ls="--",
@@ -195,8 +202,9 @@ def _paper_cell(k: str, wecc: bool) -> str:
 
 
 def render(res: dict, info: dict) -> list[str]:
-    L = [f"Each event re-simulated with the batch engine: DIC's combination switched at t_clear + "
-         f"tau (t_clear = {res['t_clear']} s), communication loss = nothing switched (no DC), the "
+    L = [f"Each event re-simulated with the batch engine, every combination at each tau: DIC's "
+         f"combination switched at t_clear + tau (t_clear = {res['t_clear']} s), the best "
+         f"combination for that tau (oracle), communication loss = nothing switched (no DC), the "
          f"fixed set switched at t_switch = {res['t_switch']} s (the paper's baseline) and, as "
          f"deployed in practice, on from before the fault; {len(res['rows'])} events.", "",
          "| scheme | mean red. vs fixed set at t_a | vs fixed set on before the fault | vs no DC "

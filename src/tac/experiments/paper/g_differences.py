@@ -5,7 +5,7 @@ Unlike the others this section runs on the stored results, not on the context: `
 
 from __future__ import annotations
 
-from .e_delay import AWARE, is_delay
+from .e_delay import AWARE, BEST, is_delay
 from .reference import PAPER, paper_case
 from .schemes import worse
 
@@ -162,6 +162,14 @@ def _e(e: dict, wecc: bool) -> list[str]:
                  "before the fault: " + ", ".join(gain) + "; it "
                  + ("still loses on the mean at tau = " + ", ".join(f"{k} s" for k in lose)
                     if lose else "wins on the mean at every delay") + ".")
+    best = {k[len(BEST):]: v for k, v in s.items() if k.startswith(BEST)}
+    beaten = [k for k, v in best.items() if pre and v["mean_vs_fixed_pre_pct"] < 0]
+    if beaten:
+        B.append("Even the best combination for the delay (the oracle, every combination "
+                 "simulated at that tau) loses on the mean to the fixed set on before the fault "
+                 "at tau = " + ", ".join(f"{k} s ({best[k]['mean_vs_fixed_pre_pct']:+.1f} %)"
+                                         for k in beaten)
+                 + ": there, switching late costs more than any choice of DCs can win back.")
     return B
 
 
