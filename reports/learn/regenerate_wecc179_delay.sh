@@ -28,3 +28,9 @@ for m in $M/eval/ocs-OC6-OC10/delay-aware-ens5 $M/delay-aware; do rm -rf $m && m
 # 2. held-out OCs scored per switching delay: the delay-aware model and the delay-blind one
 tac evaluate --model $M/eval/ocs-OC6-OC10/delay-aware-ens5 --data $SETS --out $R/delay/ocs-OC6-OC10-delay-aware --fixed-set dc63,dc79,dc107,dc140 --quiet --threads 1
 tac evaluate --model $M/eval/ocs-OC6-OC10/structured-ens5 --data $SETS --split "ocs:OC6,OC10" --out $R/delay/ocs-OC6-OC10-delay-blind --fixed-set dc63,dc79,dc107,dc140 --quiet --threads 1
+# 3. the paper's section e with it (delay-aware DIC beside delay-blind DIC, the oracle per delay
+#    and the fixed set on before the fault; g and h read e), and the closed-loop sweep on the graph
+tac experiment paper --case wecc179 --data $D --model $M/default --out reports/paper/wecc179 \
+  --sections e,g,h --lc-counts 4,8,13,26,52 --lc-test-ocs 8 --lc-data data/wecc179-sampled \
+  --compare reports/paper/wecc179-frequency-gain
+tac experiment delay --config config/experiments/delay_wecc179_aware.yaml --out reports/delay/wecc179-aware

@@ -16,7 +16,7 @@ from tac_ros.params import latency
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize("name", ["delay.yaml", "delay_wecc179.yaml"])
+@pytest.mark.parametrize("name", ["delay.yaml", "delay_wecc179.yaml", "delay_wecc179_aware.yaml"])
 def test_delay_config_is_consistent(name):
     path = REPO / "config" / "experiments" / name
     exp = parse_config(DelayExperiment, yaml.safe_load(path.read_text()), str(path))

@@ -80,6 +80,12 @@ def test_the_delay_aware_model_learns_that_a_late_dc_hurts(aware, sets, tmp_path
         co.decide(early.y0[0], delay=float("nan"))
     _, s, _ = evaluate_model(m, load_table(sets))
     assert s["mean_top1"] > 0.5
+    from tac.coordinate.bench import random_y0, synthetic_like  # `tac bench decide` on it
+
+    y = random_y0(m, 3)
+    assert y.shape == (3, len(m.y0_names))
+    wide = Coordinator(synthetic_like(m, 5), threads=1)
+    assert wide.decide(y[0]).extra["delay_s"] == pytest.approx(1.1)
 
 
 def test_a_delay_blind_model_gives_one_pick_at_every_delay(sets):

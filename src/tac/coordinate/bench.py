@@ -35,6 +35,7 @@ def synthetic_like(model: TAModel, n_c: int, seed: int = 0) -> TAModel:
         case_hash="bench",
         dc_ids=[f"DC{i + 1}" for i in range(n_c)],
         feature_names=list(model.feature_names),
+        info={"switch_delays": model.switch_delays},  # a delay-aware model's delay range
         model_id=f"bench-nc{n_c}",
     )
 
@@ -79,5 +80,8 @@ def time_decisions(
 
 
 def random_y0(model: TAModel, n: int, seed: int = 0) -> np.ndarray:
+    """Random measured y0 around the training mean (a delay-aware model's delay input is the
+    coordinator's to add)."""
     r = np.random.default_rng(seed)
-    return model.scaler.mean + model.scaler.std * r.standard_normal((n, model.n_features))
+    k = len(model.y0_names)
+    return model.scaler.mean[:k] + model.scaler.std[:k] * r.standard_normal((n, k))

@@ -7,6 +7,7 @@ import numpy as np
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
+from tac.learn.data import switch_delay
 
 from . import plots
 from .config import CASE_DEFAULTS, floats
@@ -142,7 +143,8 @@ def run(ctx: Context) -> dict:
         rows += _oc_rows(ctx, oc, taus, aware)
     res = {"taus": taus, "rows": rows, "summary": _summary(rows, taus), "t_switch": sp.t_switch,
            "t_clear": sp.t_clear, "figures": [FIGURE],
-           "model": {"id": ctx.model.model_id, "switch_delays": ctx.model.switch_delays},
+           "model": {"id": ctx.model.model_id,  # (models made before the record: their set's)
+                     "switch_delays": ctx.model.switch_delays or [switch_delay(ctx.ds.meta)]},
            "delay_model": {"path": dm[0], "id": dm[1].model_id,
                            "switch_delays": dm[1].switch_delays} if dm else None}
     _plot(ctx, res)
