@@ -82,13 +82,25 @@ def _get(args: argparse.Namespace) -> int:
     return 0 if v else 1
 
 
-def _set(args: argparse.Namespace) -> int:
+def coerce(text: str, declared_type: int):
+    """The value of ``text`` for a parameter of ``declared_type`` (rcl_interfaces
+    ParameterType): a string parameter takes the text as it is (``0.8`` or ``{kind: fixed,
+    value: 0.2}`` for a latency), any other the YAML value of the text."""
     import yaml
+    from rcl_interfaces.msg import ParameterType
+
+    if declared_type == ParameterType.PARAMETER_STRING:
+        return text
+    return yaml.safe_load(text)
+
+
+def _set(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter
 
-    value = yaml.safe_load(args.value)
     s = _Session(args.node, args.timeout)
     try:
+        desc = s.wait(s.client.describe_parameters([args.name])).descriptors
+        value = coerce(args.value, desc[0].type if desc else 0)
         res = s.wait(s.client.set_parameters([Parameter(args.name, value=value)])).results[0]
     finally:
         s.close()
@@ -102,7 +114,8 @@ def _set(args: argparse.Namespace) -> int:
 def register(cli) -> None:
     for name, func, help_ in (("list", _list, "a node's parameters, values and descriptions"),
                               ("get", _get, "one parameter's value"),
-                              ("set", _set, "set a parameter (tunable ones only; YAML value)")):
+                              ("set", _set, "set a parameter (tunable ones only; YAML value, "
+                               "or the text as it is for a string parameter)")):
         p = cli.command("param", name, help=help_, func=lambda a, f=func: _env() or f(a))
         p.add_argument("node", help="full node name, e.g. /supervisor or /ibr/dc6/ibr_agent")
         if name != "list":

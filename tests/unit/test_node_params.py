@@ -53,3 +53,16 @@ def test_params_file_without_section(tmp_path):
     bad.write_text("grid_sim:\n  case: kundur\n")
     with pytest.raises(ConfigError, match="ros__parameters"):
         load_params_file(bad, PARAMS_BY_EXECUTABLE["grid_sim"])
+
+
+def test_param_set_passes_text_to_a_string_parameter():
+    """`tac param set /coordinator expected_latency 0.8`: a latency is a string parameter, so
+    the text goes as it is, not as the float YAML would make of it."""
+    from rcl_interfaces.msg import ParameterType
+
+    from tac_ros.param_cli import coerce
+
+    assert coerce("0.8", ParameterType.PARAMETER_STRING) == "0.8"
+    assert coerce("{kind: fixed, value: 0.2}", ParameterType.PARAMETER_STRING).startswith("{")
+    assert coerce("0.25", ParameterType.PARAMETER_DOUBLE) == 0.25
+    assert coerce("false", ParameterType.PARAMETER_BOOL) is False
