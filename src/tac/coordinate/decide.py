@@ -341,8 +341,7 @@ class Coordinator:
                delay: float | None = None) -> Decision:
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        if self.delay_range is not None:
-            y0 = self._with_delay(y0, delay)
+        y0 = self._with_delay(y0, delay)  # as it is for a delay-blind model
         method = method or self.method
         if method not in METHODS:
             raise ConfigError(f"coordinator method {method!r}: use one of {METHODS}")

@@ -24,7 +24,7 @@ import torch
 from tac.errors import ArtifactError
 from tac.grid.features import FEATURES, LEGACY_FEATURES, check_features
 
-from .data import DELAY_FEATURE, all_combos
+from .data import DELAY_FEATURE, all_combos, measured_names
 from .features import Scaler, TargetScaler
 from .models import TANet, build_net
 
@@ -63,7 +63,7 @@ class TAModel:
     @property
     def y0_names(self) -> list[str]:
         """The measured features (the inputs but the delay)."""
-        return self.feature_names[:-1] if self.delay_aware else list(self.feature_names)
+        return measured_names(self.feature_names)
 
     @property
     def switch_delays(self) -> list[float]:
@@ -177,8 +177,7 @@ def load_model(
         raise ArtifactError(
             f"{mj}: model DC ids {d['dc_ids']} differ from the expected {list(dc_ids)}"
         )
-    names = list(d["feature_names"])
-    measured = names[:-1] if names and names[-1] == DELAY_FEATURE else names
+    measured = measured_names(d["feature_names"])
     if n_features is not None and n_features != len(measured):
         raise ArtifactError(
             f"{mj}: model takes {len(measured)} features, caller provides {n_features}"

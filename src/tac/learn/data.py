@@ -122,42 +122,39 @@ def switch_delay(meta: DatasetMeta) -> float:
     return round(meta.t_switch - meta.t_clear, 6)
 
 
+def measured_names(names: list[str]) -> list[str]:
+    """A model's inputs without the delay: the features a caller measures."""
+    return list(names[:-1]) if names and names[-1] == DELAY_FEATURE else list(names)
+
+
 def delay_table(tables: list[EventTable]) -> EventTable:
     """One delay-aware table from tables of the same plant, features and horizon whose
     switching times differ (see the module doc); the first table's meta is kept."""
     base = tables[0].meta
-    keep = {"created", "versions", "engine", "dc_design", "t_switch"}
-    seen: dict[float, int] = {}
+    free = {"created", "versions", "engine", "t_switch"}  # may differ between the data sets
+    taus = [switch_delay(t.meta) for t in tables]
     for i, t in enumerate(tables):
         if t.delays is not None:
             raise ArtifactError("delay_table: the tables must be plain data sets")
-        if t.meta.model_dump(exclude=keep) != base.model_dump(exclude=keep) \
-                or t.meta.dc_design != base.dc_design:
+        if t.meta.model_dump(exclude=free) != base.model_dump(exclude=free):
             raise ArtifactError(
                 f"data set {i + 1}: made on another plant, DCs, features or horizon than the "
                 f"first ({t.meta.case_name} vs {base.case_name}); only t_switch may differ")
-        tau = switch_delay(t.meta)
-        if tau in seen:
-            raise ArtifactError(f"data sets {seen[tau] + 1} and {i + 1} have the same switching "
-                                f"delay {tau:g} s")
-        seen[tau] = i
+        if taus[i] in taus[:i]:
+            raise ArtifactError(f"data sets {taus.index(taus[i]) + 1} and {i + 1} have the same "
+                                f"switching delay {taus[i]:g} s")
         if not np.array_equal(t.combos, tables[0].combos):
             raise ArtifactError(f"data set {i + 1}: other combinations than the first")
-    rows = []
-    for t in tables:
-        tau = switch_delay(t.meta)
-        rows.append(t.subset(np.arange(t.n_events)))
-        rows[-1].event_ids = [f"{e}@tau{tau:g}" for e in t.event_ids]
-        rows[-1].info = [{**i, "tau": tau} for i in t.info]
-        rows[-1].delays = np.full(t.n_events, tau)
-    cat = lambda name: [v for t in rows for v in getattr(t, name)]  # noqa: E731
-    delays = np.concatenate([t.delays for t in rows])
+    pairs = list(zip(tables, taus, strict=True))
+    delays = np.concatenate([np.full(t.n_events, tau) for t, tau in pairs])
     return EventTable(
-        meta=base, event_ids=cat("event_ids"),
-        y0=np.concatenate([np.column_stack([t.y0, t.delays]) for t in rows]),
-        combos=tables[0].combos, S=np.concatenate([t.S for t in rows]),
-        mask=np.concatenate([t.mask for t in rows]), faults=cat("faults"), ocs=cat("ocs"),
-        info=cat("info"), angles=cat("angles"), delays=delays)
+        meta=base, event_ids=[f"{e}@tau{tau:g}" for t, tau in pairs for e in t.event_ids],
+        y0=np.column_stack([np.concatenate([t.y0 for t in tables]), delays]),
+        combos=tables[0].combos,
+        S=np.concatenate([t.S for t in tables]), mask=np.concatenate([t.mask for t in tables]),
+        faults=[f for t in tables for f in t.faults], ocs=[o for t in tables for o in t.ocs],
+        info=[{**i, "tau": tau} for t, tau in pairs for i in t.info],
+        angles=[a for t in tables for a in t.angles], delays=delays)
 
 
 def load_table(paths: list[str | Path] | str | Path, min_ok: int = 2) -> EventTable:

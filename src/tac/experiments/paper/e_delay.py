@@ -3,6 +3,8 @@ with a delay-aware model (``--delay-model``), its decision for each tau beside d
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from tac.combos import all_combos
@@ -41,8 +43,6 @@ def row_name(key: str) -> str:
 def delay_model(ctx: Context):
     """The delay-aware model of section e (--delay-model, else the case's default if present),
     or None."""
-    from pathlib import Path
-
     path = ctx.cfg.delay_model or CASE_DEFAULTS.get(ctx.case.case_id, {}).get("delay_model")
     if not path or (not ctx.cfg.delay_model and not Path(path).exists()):
         return None
