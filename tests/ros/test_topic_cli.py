@@ -86,10 +86,16 @@ def test_echo_once_and_count(publisher):
 
 
 def test_an_unknown_topic_is_named_with_the_known_ones(publisher):
-    out = _tac("echo", "/tac_test/nope", "--timeout", "1")
-    assert out.returncode == 1
-    assert "topic /tac_test/nope not found after 1 s; known topics:" in out.stderr
-    assert TOPIC in out.stderr and "Traceback" not in out.stderr
+    # the known topics are what discovery found within --timeout: on a loaded CI machine a
+    # fresh process may see only its own topics within 1 s (one CI run did), so up to three tries
+    for _ in range(3):
+        out = _tac("echo", "/tac_test/nope", "--timeout", "3")
+        assert out.returncode == 1
+        assert "topic /tac_test/nope not found after 3 s; known topics:" in out.stderr
+        assert "Traceback" not in out.stderr
+        if TOPIC in out.stderr:
+            break
+    assert TOPIC in out.stderr, out.stderr
 
 
 def test_hz_reports_the_rate_and_stops_on_ctrl_c(publisher):
