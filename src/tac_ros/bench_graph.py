@@ -11,8 +11,11 @@ factor with the whole graph running as processes.
    case's data set when there is one, else from batch-engine simulations of the case's faults
    made here (one per fault bus), so the bench runs in a fresh clone.
 2. Real time: the case's graph file as separate processes (``tac launch``), the plant paced at
-   real time with its PMUs at their reporting rate; an outside subscriber measures sim time over
-   wall time on /clock and the PMU rate it receives. The last line is
+   real time with its PMUs at their reporting rate; an outside subscriber (raw: it counts, it
+   does not deserialise) measures sim time over wall time on /clock and the PMU rate it
+   receives, and reads the rate the supervisor received from its /diagnostics. Then the same
+   graph with the plant unpaced: how far above real time it could step (the margin). The last
+   line is
    ``graph case=<case> rtf=<x> clear_to_applied_p99_ms=<y>``.
 """
 
@@ -161,9 +164,10 @@ def realistic_y0(case, n: int) -> list[np.ndarray]:
     return out
 
 
-def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
-    """The graph file as processes, plant paced at real time: sim over wall time on /clock (from
-    the first tick to the horizon, measured outside the plant) and the PMU rate received."""
+def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) -> dict:
+    """The graph file as processes, plant paced at ``pace`` x real time (0: as fast as it can):
+    sim over wall time on /clock (from the first tick to the horizon, measured outside the
+    plant) and the PMU rate received, here and at the supervisor."""
     import json
     import tempfile
 
@@ -178,7 +182,7 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
 
     spec = load_graph(graph)
     out = Path(tempfile.mkdtemp(prefix="tac-bench-graph-")) / "run"
-    over = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": horizon,
+    over = {"grid_sim": {"real_time_factor": pace, "horizon_s": horizon,
                          "result_path": str(out)}}
     os.environ.update(ros_env())
     ctx = rclpy.Context()
@@ -196,16 +200,19 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
     for c in load_case(spec.case, check_network=False).pmus:  # every PMU topic, subscribed first
         name = topics.pmu(c.id)
         counts[name] = 0
+        # raw: counted, not deserialised (a counter that costs the graph as little CPU as it can)
         node.create_subscription(PmuSample, name, lambda m, k=name: counts.__setitem__(
-            k, counts[k] + 1), qos.PMU)
+            k, counts[k] + 1), qos.PMU, raw=True)
     from diagnostic_msgs.msg import DiagnosticArray
 
-    sup_in: list[int] = []  # the supervisor's count of PMU samples received (its /diagnostics)
+    # the supervisor's count of PMU samples received, at the sim time of its /diagnostics
+    sup_in: list[tuple[float, int]] = []
 
     def on_diag(m) -> None:
         for st in m.status:
             if st.name.split(":")[0].rstrip("/").endswith("/supervisor"):
-                sup_in.extend(int(kv.value) for kv in st.values if kv.key == "samples_in")
+                sup_in.extend((to_seconds(m.header.stamp), int(kv.value))
+                              for kv in st.values if kv.key == "samples_in")
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, qos.RELIABLE)
     with ProcessGroup(processes(spec, str(graph), over), quiet=True) as group:
         end = time.monotonic() + timeout
@@ -231,8 +238,18 @@ def graph_rtf(graph: Path, horizon: float, timeout: float) -> dict:
             "sim_s": s1 - s0, "wall_s": w1 - w0, "pmus": n_pmus,
             "fps_min": float(rates.min()) if n_pmus else 0.0,
             "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes),
-            "fps_supervisor": max(sup_in) / max(n_pmus, 1) / max(s1 - s0, 1e-9) if sup_in
-            else float("nan")}
+            "fps_supervisor": supervisor_fps(sup_in, n_pmus, s0)}
+
+
+def supervisor_fps(reports: list[tuple[float, int]], n_pmus: int, t_start: float) -> float:
+    """PMU samples per PMU per sim second that the supervisor received, between its first
+    /diagnostics report after ``t_start`` (the plant's first tick) and its last one; NaN with
+    fewer than two."""
+    run = sorted((t, n) for t, n in reports if t >= t_start)
+    if len(run) < 2 or run[-1][0] <= run[0][0] or n_pmus <= 0:
+        return float("nan")
+    (t0, n0), (t1, n1) = run[0], run[-1]
+    return (n1 - n0) / n_pmus / (t1 - t0)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -247,7 +264,13 @@ def run(args: argparse.Namespace) -> int:
           f"wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's own figure "
           f"{g['rtf_plant']:.3f}); {g['pmus']} PMU topics received at {g['fps_mean']:.1f} fps "
           f"mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per PMU "
-          f"at the supervisor (its last /diagnostics, up to 1 s before the end)")
+          f"at the supervisor (its samples_in between its first and last /diagnostics)")
+    if args.headroom:
+        h = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon, pace=0.0)
+        print(f"headroom: the same graph with the plant unpaced (as fast as it can step): "
+              f"real-time factor {h['rtf_clock']:.3f} on /clock (plant's own "
+              f"{h['rtf_plant']:.3f}); per sim s, {h['fps_min']:.1f} fps per PMU min here, "
+              f"{h['fps_supervisor']:.1f} at the supervisor", flush=True)
     print(f"graph case={args.case} rtf={g['rtf_clock']:.3f} "
           f"clear_to_applied_p99_ms={r['p99_ms']:.3f}")
     return 0
@@ -263,3 +286,6 @@ def register(cli) -> None:
                    "(default config/graph/<case>.yaml)")
     p.add_argument("--horizon", type=float, default=20.0, help="simulated s of the RTF run")
     p.add_argument("--timeout", type=float, default=120.0)
+    p.add_argument("--no-headroom", dest="headroom", action="store_false",
+                   help="skip the unpaced run that shows how far above real time the graph "
+                   "could step")

@@ -92,20 +92,22 @@ def pmu_sample(msg, pmu_id: str, bus: int, flows: Collection[str]) -> str | None
         return f"PMU id {msg.header.frame_id!r} on the topic of PMU {pmu_id!r}"
     if msg.bus != bus:
         return f"bus {msg.bus}, but PMU {pmu_id} measures bus {bus}"
-    ids, mw = list(msg.flow_ids), list(msg.flow_mw)
+    ids, mw = msg.flow_ids, msg.flow_mw
     if len(ids) != len(mw):
         return f"{len(mw)} flows for {len(ids)} flow ids"
-    dup = duplicates(ids)
-    if dup:
-        return f"flow ids {dup} given twice"
+    if len(set(ids)) != len(ids):
+        return f"flow ids {duplicates(ids)} given twice"
     unknown = [f for f in ids if f not in flows]
     if unknown:
         return f"flow ids {unknown[:4]} are not metered by PMU {pmu_id} (it meters {sorted(flows)})"
-    why = measurement([("frequency_hz", msg.frequency_hz), ("rocof_hz_s", msg.rocof_hz_s),
-                       ("voltage_pu", msg.voltage_pu),
-                       ("voltage_angle_rad", msg.voltage_angle_rad),
-                       *((f"flow[{f}]", v) for f, v in zip(ids, mw, strict=True))])
-    return why or stamp(msg.header.stamp)
+    scalars = (msg.frequency_hz, msg.rocof_hz_s, msg.voltage_pu, msg.voltage_angle_rad)
+    # the common case without a name formatted per value (3,300 samples/s on WECC-179);
+    # NaN fails neither comparison: a missing value, not malformed
+    if any(abs(v) > MAX_ABS for v in scalars) or any(abs(v) > MAX_ABS for v in mw):
+        return measurement([*zip(("frequency_hz", "rocof_hz_s", "voltage_pu",
+                                  "voltage_angle_rad"), scalars, strict=True),
+                            *((f"flow[{f}]", v) for f, v in zip(ids, mw, strict=True))])
+    return stamp(msg.header.stamp)
 
 
 def pmu_frame(msg, now: float | None) -> str | None:

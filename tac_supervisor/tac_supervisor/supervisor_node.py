@@ -53,22 +53,23 @@ class SupervisorNode(Node):
 
     def _on_sample(self, pmu, msg: PmuSample) -> None:
         self.samples_in += 1  # every PMU message that arrived, whatever became of it
-        s = self._sample(pmu, msg)
         if self.lockstep is not None:  # every message counts: the plant counts what it sent
-            return self.lockstep.received("samples", s)
+            return self.lockstep.received("samples", self._sample(pmu, msg))
+        now = now_s(self)  # the arrival time: read once (3,300 samples/s on WECC-179)
+        s = self._sample(pmu, msg, now)
         if s is not None:
-            self._push(s, now_s(self))
+            self._push(s, now)
 
-    def _sample(self, pmu, msg: PmuSample) -> CoreSample | None:
+    def _sample(self, pmu, msg: PmuSample, now: float | None = None) -> CoreSample | None:
         """The core sample of PMU ``pmu`` (the topic's), or None (dropped, with a diagnostic):
-        ids, lengths, values and stamp are checked first (tac_ros.validate)."""
-        topic = topics.pmu(pmu.pmu_id)
+        ids, lengths, values and stamp are checked first (tac_ros.validate); ``now`` (not
+        under lockstep): the arrival time, against which the stamp's time base is checked."""
         why = validate.pmu_sample(msg, pmu.pmu_id, pmu.bus, pmu.flows)
         if why is not None:
-            self.diag.dropped_message(topic, why)
+            self.diag.dropped_message(topics.pmu(pmu.pmu_id), why)
             return None
         stamp = to_seconds(msg.header.stamp)
-        if self.lockstep is None and not self.diag.stamp_ok(topic, stamp, now_s(self)):
+        if now is not None and not self.diag.stamp_ok(topics.pmu(pmu.pmu_id), stamp, now):
             return None
         return CoreSample(pmu_id=msg.header.frame_id, seq=msg.seq, bus=msg.bus, stamp=stamp,
                           frequency=msg.frequency_hz, rocof=msg.rocof_hz_s, vm=msg.voltage_pu,

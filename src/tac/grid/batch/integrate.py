@@ -113,6 +113,7 @@ class Stepper:
         vg = self.v_guess if self.v_guess is not None else Cx(self.a_ref, self.a_ref)  # unused
         return (self.x, self.q, self.a_ref, h, vg.re, vg.im, *fault)
 
+    @torch.inference_mode()
     def warm_up(self, fault_row: int = 0) -> None:
         """Make the traced / compiled steps (fault off and on, first step) now, not at the
         fault; the state is unchanged."""
@@ -136,6 +137,7 @@ class Stepper:
             make()
         self.fault, self.v_guess = saved
 
+    @torch.inference_mode()
     def bus_angles(self) -> torch.Tensor:
         """The BusFreq buses' angles ``[n_bf, B]`` (rad, unwrapped against the last step's) from
         a network solve at the current state: what a PMU sees now (the feature's input)."""
@@ -143,8 +145,13 @@ class Stepper:
         _, V = self.m.rhs(self.x, self.q, self.fault, self.a_ref, ref_conj, self.v_guess)
         return self.a_ref + (V[self.m.bf_pos] * ref_conj).angle()
 
+    @torch.inference_mode()
     def step(self):
-        """One RK4 step; returns the observed bus voltages of the last stage (:class:`Cx`)."""
+        """One RK4 step; returns the observed bus voltages of the last stage (:class:`Cx`).
+
+        In inference mode (no autograd bookkeeping per op: at B = 1, where per-op dispatch is
+        the cost, ~18 % of a step); the state it leaves is made of inference tensors, which
+        every later use reads or replaces, never updates in place."""
         h, x = self.h, self.x
         if self.jit != "eager":
             xn, a_new, V = self._jitted_step()

@@ -1,0 +1,21 @@
+"""`tac bench graph`'s supervisor rate: samples received between the supervisor's first and
+last /diagnostics report of the run, per PMU per sim second."""
+
+import math
+
+from tac_ros.bench_graph import supervisor_fps
+
+
+def test_the_rate_is_taken_between_the_first_and_last_report_of_the_run():
+    # 55 PMUs at 60 fps from t=1 s to t=20 s; a report before the run (t=0.5) is left out
+    reports = [(0.5, 10), *((float(t), 55 * 60 * t) for t in range(1, 21))]
+    assert math.isclose(supervisor_fps(reports, 55, t_start=1.0), 60.0)
+    # a supervisor that lost two thirds of the samples reads 20 fps, whatever its start count
+    lossy = [(float(t), 5000 + 55 * 20 * t) for t in range(1, 21)]
+    assert math.isclose(supervisor_fps(lossy, 55, t_start=0.0), 20.0)
+
+
+def test_fewer_than_two_reports_give_nan():
+    assert math.isnan(supervisor_fps([], 55, 0.0))
+    assert math.isnan(supervisor_fps([(3.0, 100)], 55, 0.0))
+    assert math.isnan(supervisor_fps([(3.0, 100), (4.0, 200)], 0, 0.0))
