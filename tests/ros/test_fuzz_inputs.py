@@ -192,10 +192,10 @@ class SampleSpy:
     def __enter__(self) -> SampleSpy:
         take = self.sup._sample
 
-        def spy(pmu, msg):
+        def spy(pmu, msg, *now):
             if msg.seq >= FUZZ_SEQ:
                 self.n += 1
-            return take(pmu, msg)
+            return take(pmu, msg, *now)
         self.sup._sample = spy
         return self
 
