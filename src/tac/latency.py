@@ -112,6 +112,8 @@ class Latency(BaseModel):
 
     def draw(self, rng: np.random.Generator) -> float | None:
         """One latency in seconds, or ``None`` when the item is lost."""
+        if self.kind == "fixed" and self.loss == 0.0:  # no draw either way: no array per item
+            return float(self.value)
         d = self.sample(rng)
         return None if d == np.inf else float(d)
 

@@ -14,8 +14,10 @@ factor with the whole graph running as processes.
    real time with its PMUs at their reporting rate; an outside subscriber (raw: it counts, it
    does not deserialise) measures sim time over wall time on /clock and the PMU rate it
    receives, and reads the rate the supervisor received from its /diagnostics. Then the same
-   graph with the plant unpaced: how far above real time it could step (the margin). The last
-   line is
+   graph with the plant asked for 2x real time: how far above real time it can step (the
+   margin). Before
+   them, the plant alone (no DDS): this machine's speed at the time, to read the figures by.
+   The last line is
    ``graph case=<case> rtf=<x> clear_to_applied_p99_ms=<y>``.
 """
 
@@ -241,6 +243,36 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) ->
             "fps_supervisor": supervisor_fps(sup_in, n_pmus, s0)}
 
 
+HEADROOM_PACE = 2.0  #: the headroom run's asked real-time factor (above what 2 cores reach)
+
+
+def plant_alone(case_name: str, seconds: float = 3.0) -> dict:
+    """The plant as the node steps it (engine, PMU fleet), without DDS or the other nodes: ms
+    per step and the real-time factor it could reach alone. This machine's speed at the time
+    of the run (a shared VM's varies by ~2x from hour to hour), to read the graph's figures by."""
+    import torch
+
+    from tac.grid import load_case, make_engine
+    from tac.runtime.plant import PlantRunner, fleet_configs
+
+    case = load_case(case_name)
+    engine = make_engine("batch", case, None)
+    runner = PlantRunner(case, engine, fleet_configs(case, ""), engine.dt)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as in the node: one thread steps
+    try:
+        for _ in range(10):
+            runner.step()
+        n = max(1, int(round(seconds / engine.dt)))
+        t0 = time.perf_counter()
+        for _ in range(n):
+            runner.step()
+        wall = time.perf_counter() - t0
+    finally:
+        torch.set_num_threads(threads)
+    return {"step_ms": wall / n * 1e3, "step_s": engine.dt, "rtf": n * engine.dt / wall}
+
+
 def supervisor_fps(reports: list[tuple[float, int]], n_pmus: int, t_start: float) -> float:
     """PMU samples per PMU per sim second that the supervisor received, between its first
     /diagnostics report after ``t_start`` (the plant's first tick) and its last one; NaN with
@@ -259,6 +291,10 @@ def run(args: argparse.Namespace) -> int:
           f"p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, max {r['max_ms']:.2f} ms",
           flush=True)
     graph = Path(args.graph) if args.graph else repo_root() / "config" / "graph" / f"{args.case}.yaml"
+    a = plant_alone(args.case)
+    print(f"this machine now: the plant alone (batch engine, its PMUs, no DDS) takes "
+          f"{a['step_ms']:.2f} ms per {a['step_s'] * 1e3:.1f} ms step: real-time factor "
+          f"{a['rtf']:.2f} without the graph", flush=True)
     g = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon)
     print(f"graph {graph.name} as processes: {g['sim_s']:.1f} s simulated in {g['wall_s']:.1f} s "
           f"wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's own figure "
@@ -266,8 +302,10 @@ def run(args: argparse.Namespace) -> int:
           f"mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per PMU "
           f"at the supervisor (its samples_in between its first and last /diagnostics)")
     if args.headroom:
-        h = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon, pace=0.0)
-        print(f"headroom: the same graph with the plant unpaced (as fast as it can step): "
+        # paced above what it can reach, not unpaced: a zero-period timer would spin the node's
+        # executor flat out and take the CPU the step needs
+        h = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon, pace=HEADROOM_PACE)
+        print(f"headroom: the same graph with the plant asked for {HEADROOM_PACE:g}x real time: "
               f"real-time factor {h['rtf_clock']:.3f} on /clock (plant's own "
               f"{h['rtf_plant']:.3f}); per sim s, {h['fps_min']:.1f} fps per PMU min here, "
               f"{h['fps_supervisor']:.1f} at the supervisor", flush=True)
@@ -287,5 +325,5 @@ def register(cli) -> None:
     p.add_argument("--horizon", type=float, default=20.0, help="simulated s of the RTF run")
     p.add_argument("--timeout", type=float, default=120.0)
     p.add_argument("--no-headroom", dest="headroom", action="store_false",
-                   help="skip the unpaced run that shows how far above real time the graph "
-                   "could step")
+                   help="skip the run at 2x real time that shows how far above real time the "
+                   "graph can step")

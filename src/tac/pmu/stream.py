@@ -110,6 +110,7 @@ class PmuStream:
         self.stats = StreamStats()
         n = cfg.noise
         self._noise = np.array([n.frequency, n.rocof, n.vm, n.va] + [n.p] * len(cfg.flows))
+        self._noisy = bool(self._noise.any())
         self._stat = 0
         if cfg.sync_lost_skew is not None and abs(cfg.skew) >= cfg.sync_lost_skew:
             self._stat |= STAT_SYNC_LOST
@@ -172,7 +173,7 @@ class PmuStream:
                 self.stats.lost_latency += 1
             return None
         v = np.concatenate(([frequency, rocof, vm, va], flows))
-        if self._noise.any():
+        if self._noisy:
             v = v + self._r_noise.standard_normal(v.size) * self._noise
         if cfg.nan_prob > 0.0:
             nan = self._r_nan.random(v.size) < cfg.nan_prob

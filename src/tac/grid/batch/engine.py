@@ -131,7 +131,7 @@ class BatchEngine(Engine):
 
     def measure(self) -> Measurements:
         m, st = self.m, self.st
-        with torch.no_grad():
+        with torch.inference_mode():  # as the step (tac.grid.batch.integrate.Stepper.step)
             c = Ctx(st.x, st.q, st.fault, st.a_ref, None, st.v_guess)
             V = m.network(c, full=True).complex()[:, 0].cpu().numpy()
         b = m.p["BusFreq"]
