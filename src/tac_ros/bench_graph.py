@@ -15,9 +15,8 @@ factor with the whole graph running as processes.
    does not deserialise) measures sim time over wall time on /clock and the PMU rate it
    receives, and reads the rate the supervisor received from its /diagnostics. Then the same
    graph with the plant asked for 2x real time: how far above real time it can step (the
-   margin). Before
-   them, the plant alone (no DDS): this machine's speed at the time, to read the figures by.
-   The last line is
+   margin). Before both, the plant alone (no DDS): this machine's speed at the time, to read
+   the figures by. The last line is
    ``graph case=<case> rtf=<x> clear_to_applied_p99_ms=<y>``.
 """
 
@@ -167,7 +166,8 @@ def realistic_y0(case, n: int) -> list[np.ndarray]:
 
 
 def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) -> dict:
-    """The graph file as processes, plant paced at ``pace`` x real time (0: as fast as it can):
+    """The graph file as processes, plant paced at ``pace`` x real time (0: unpaced, its timer
+    then spins the node flat out, so ask for more than it reaches instead to see the margin):
     sim over wall time on /clock (from the first tick to the horizon, measured outside the
     plant) and the PMU rate received, here and at the supervisor."""
     import json

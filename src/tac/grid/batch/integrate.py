@@ -150,7 +150,7 @@ class Stepper:
         """One RK4 step; returns the observed bus voltages of the last stage (:class:`Cx`).
 
         In inference mode (no autograd bookkeeping per op: at B = 1, where per-op dispatch is
-        the cost, ~18 % of a step); the state it leaves is made of inference tensors, which
+        the cost, ~13 % of a traced step); the state it leaves is made of inference tensors, which
         every later use reads or replaces, never updates in place."""
         h, x = self.h, self.x
         if self.jit != "eager":
