@@ -8,6 +8,7 @@ find_package(builtin_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PmuSample.msg"
+  "msg/PmuBatch.msg"
   "msg/PmuFrame.msg"
   "msg/FaultEvent.msg"
   "msg/SwitchCommand.msg"

@@ -59,7 +59,7 @@ def message_class(type_name: str):
 def _qos_for(topic: str):
     from tac_ros import qos
 
-    if f"/{topics.pmu('')}" in topic:
+    if f"/{topics.pmu('')}" in topic or topic.endswith("/" + topics.PMU_BATCH):
         return qos.PMU
     if topic.endswith("/" + topics.DECISION):
         return qos.LATCHED

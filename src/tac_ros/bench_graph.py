@@ -165,19 +165,22 @@ def realistic_y0(case, n: int) -> list[np.ndarray]:
     return out
 
 
-def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) -> dict:
+def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
+              intake: str = "batch") -> dict:
     """The graph file as processes, plant paced at ``pace`` x real time (0: unpaced, its timer
     then spins the node flat out, so ask for more than it reaches instead to see the margin):
     sim over wall time on /clock (from the first tick to the horizon, measured outside the
-    plant) and the PMU rate received, here and at the supervisor."""
+    plant) and the PMU rate received, here and at the supervisor. ``intake``: the supervisor's
+    (``batch``: one PmuBatch per step, this probe reads it too; ``per_pmu``: one topic per
+    PMU, this probe counts each without deserialising)."""
     import json
     import tempfile
 
     import rclpy
     from rosgraph_msgs.msg import Clock
 
-    from tac_msgs.msg import PmuSample
-    from tac_ros import qos, topics
+    from tac_msgs.msg import PmuBatch, PmuSample
+    from tac_ros import pmu_batch, qos, topics
     from tac_ros.convert import to_seconds
     from tac_ros.graph import load_graph, processes
     from tac_ros.node import make_executor
@@ -185,7 +188,7 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) ->
     spec = load_graph(graph)
     out = Path(tempfile.mkdtemp(prefix="tac-bench-graph-")) / "run"
     over = {"grid_sim": {"real_time_factor": pace, "horizon_s": horizon,
-                         "result_path": str(out)}}
+                         "result_path": str(out)}, "supervisor": {"pmu_intake": intake}}
     os.environ.update(ros_env())
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -198,13 +201,15 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0) ->
                              qos.CLOCK)
     from tac.grid import load_case
 
-    counts: dict[str, int] = {}
-    for c in load_case(spec.case, check_network=False).pmus:  # every PMU topic, subscribed first
-        name = topics.pmu(c.id)
-        counts[name] = 0
-        # raw: counted, not deserialised (a counter that costs the graph as little CPU as it can)
-        node.create_subscription(PmuSample, name, lambda m, k=name: counts.__setitem__(
-            k, counts[k] + 1), qos.PMU, raw=True)
+    counts = {c.id: 0 for c in load_case(spec.case, check_network=False).pmus}
+    if intake == "batch":  # 30 messages a second: read as the supervisor reads them
+        node.create_subscription(PmuBatch, topics.PMU_BATCH,
+                                 lambda m: pmu_batch.count_by_pmu(m, counts), qos.PMU)
+    else:
+        for pid in counts:  # every PMU topic, subscribed first
+            # raw: counted, not deserialised (as little CPU taken from the graph as it can)
+            node.create_subscription(PmuSample, topics.pmu(pid), lambda m, k=pid: counts.__setitem__(
+                k, counts[k] + 1), qos.PMU, raw=True)
     from diagnostic_msgs.msg import DiagnosticArray
 
     # the supervisor's count of PMU samples received, at the sim time of its /diagnostics
@@ -295,16 +300,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"this machine now: the plant alone (batch engine, its PMUs, no DDS) takes "
           f"{a['step_ms']:.2f} ms per {a['step_s'] * 1e3:.1f} ms step: real-time factor "
           f"{a['rtf']:.2f} without the graph", flush=True)
-    g = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon)
-    print(f"graph {graph.name} as processes: {g['sim_s']:.1f} s simulated in {g['wall_s']:.1f} s "
-          f"wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's own figure "
-          f"{g['rtf_plant']:.3f}); {g['pmus']} PMU topics received at {g['fps_mean']:.1f} fps "
-          f"mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per PMU "
-          f"at the supervisor (its samples_in between its first and last /diagnostics)")
+    timeout = args.timeout + 4 * args.horizon
+    g = graph_rtf(graph, args.horizon, timeout, intake=args.intake)
+    via = "in one PmuBatch per step" if args.intake == "batch" else "on one topic per PMU"
+    print(f"graph {graph.name} as processes, PMU samples {via}: {g['sim_s']:.1f} s simulated in "
+          f"{g['wall_s']:.1f} s wall on /clock: real-time factor {g['rtf_clock']:.3f} (plant's "
+          f"own figure {g['rtf_plant']:.3f}); {g['pmus']} PMUs received at {g['fps_mean']:.1f} "
+          f"fps mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per "
+          f"PMU at the supervisor (its samples_in between its first and last /diagnostics)")
     if args.headroom:
         # paced above what it can reach, not unpaced: a zero-period timer would spin the node's
         # executor flat out and take the CPU the step needs
-        h = graph_rtf(graph, args.horizon, args.timeout + 4 * args.horizon, pace=HEADROOM_PACE)
+        h = graph_rtf(graph, args.horizon, timeout, pace=HEADROOM_PACE, intake=args.intake)
         print(f"headroom: the same graph with the plant asked for {HEADROOM_PACE:g}x real time: "
               f"real-time factor {h['rtf_clock']:.3f} on /clock (plant's own "
               f"{h['rtf_plant']:.3f}); per sim s, {h['fps_min']:.1f} fps per PMU min here, "
@@ -324,6 +331,9 @@ def register(cli) -> None:
                    "(default config/graph/<case>.yaml)")
     p.add_argument("--horizon", type=float, default=20.0, help="simulated s of the RTF run")
     p.add_argument("--timeout", type=float, default=120.0)
+    p.add_argument("--intake", choices=("batch", "per_pmu"), default="batch",
+                   help="how the supervisor takes PMU samples: one PmuBatch per plant step "
+                   "(the graph's default) or one topic per PMU (3,300 messages/s on WECC-179)")
     p.add_argument("--no-headroom", dest="headroom", action="store_false",
                    help="skip the run at 2x real time that shows how far above real time the "
                    "graph can step")

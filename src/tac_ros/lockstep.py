@@ -139,6 +139,13 @@ class LockstepPeer:
             self.held[kind].append(item)
         self.poke()
 
+    def received_many(self, kind: str, items: list, count: int) -> None:
+        """``count`` more inputs of ``kind`` received at once (a PmuBatch), ``items`` of them
+        held (the others were dropped)."""
+        self.counts[kind] += count
+        self.held[kind].extend(items)
+        self.poke()
+
     def poke(self) -> None:
         """Handle the pending tick if its inputs are complete now."""
         tick = self.gate.tick

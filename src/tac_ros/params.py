@@ -40,7 +40,8 @@ class GridSimParams(NodeParams):
     result_path: str = Field("", description="at the horizon, write the run (E(t), S, q log) here")
     wait_for_graph_s: float = Field(0.0, ge=0, description="before stepping, wait up to this many "
                                     "wall s for every agent's status and a subscriber on "
-                                    "/grid/events and on each PMU topic; 0 = start at once")
+                                    "grid/events and on grid/pmu_batch (or on every PMU "
+                                    "topic); 0 = start at once")
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "after each step wait for the supervisor's, coordinator's and agents' "
                            "acks, so a DC command lands at exactly its due step; the real-time "
@@ -54,6 +55,10 @@ class GridSimParams(NodeParams):
 class SupervisorParams(NodeParams):
     case: str = Field("kundur", description="case whose PMU placement sets the channels")
     pmu_config: str = Field("", description="the PMU YAML the plant uses (reporting rate)")
+    pmu_intake: Literal["batch", "per_pmu"] = Field(
+        "batch", description="where samples come from: batch (grid/pmu_batch, one message per "
+        "plant step: the concentrator's stream) | per_pmu (grid/pmu/<id>, one message per sample: "
+        "PMUs streaming on their own, a bag of them replayed)")
     lag_time_s: float = Field(0.1, ge=0, description="wait deadline before a frame is published",
                               json_schema_extra=TUNABLE)
     repair_method: str = Field("minimal-error",

@@ -88,11 +88,21 @@ def duplicates(names: Sequence[str]) -> list[str]:
 
 def pmu_sample(msg, pmu_id: str, bus: int, flows: Collection[str]) -> str | None:
     """A PmuSample on the topic of PMU ``pmu_id`` (at ``bus``, metering ``flows``)."""
-    if msg.header.frame_id != pmu_id:
-        return f"PMU id {msg.header.frame_id!r} on the topic of PMU {pmu_id!r}"
-    if msg.bus != bus:
-        return f"bus {msg.bus}, but PMU {pmu_id} measures bus {bus}"
-    ids, mw = msg.flow_ids, msg.flow_mw
+    return pmu_fields(msg.header.frame_id, msg.bus, msg.flow_ids, msg.flow_mw,
+                      (msg.frequency_hz, msg.rocof_hz_s, msg.voltage_pu, msg.voltage_angle_rad),
+                      msg.header.stamp, pmu_id, bus, flows)
+
+
+def pmu_fields(frame_id: str, msg_bus: int, ids: Sequence[str], mw: Sequence[float],
+               scalars: Sequence[float], st, pmu_id: str, bus: int,
+               flows: Collection[str]) -> str | None:
+    """One PMU sample's fields (a PmuSample's, or entry i of a PmuBatch) as PMU ``pmu_id`` (at
+    ``bus``, metering ``flows``) sends them: its id and bus, one value per flow id, no flow twice
+    or not metered there, measurements, a stamp (``st``: ``.sec``, ``.nanosec``)."""
+    if frame_id != pmu_id:
+        return f"PMU id {frame_id!r} on the topic of PMU {pmu_id!r}"
+    if msg_bus != bus:
+        return f"bus {msg_bus}, but PMU {pmu_id} measures bus {bus}"
     if len(ids) != len(mw):
         return f"{len(mw)} flows for {len(ids)} flow ids"
     if len(set(ids)) != len(ids):
@@ -100,14 +110,33 @@ def pmu_sample(msg, pmu_id: str, bus: int, flows: Collection[str]) -> str | None
     unknown = [f for f in ids if f not in flows]
     if unknown:
         return f"flow ids {unknown[:4]} are not metered by PMU {pmu_id} (it meters {sorted(flows)})"
-    scalars = (msg.frequency_hz, msg.rocof_hz_s, msg.voltage_pu, msg.voltage_angle_rad)
     # the common case without a name formatted per value (3,300 samples/s on WECC-179);
     # NaN fails neither comparison: a missing value, not malformed
     if any(abs(v) > MAX_ABS for v in scalars) or any(abs(v) > MAX_ABS for v in mw):
         return measurement([*zip(("frequency_hz", "rocof_hz_s", "voltage_pu",
                                   "voltage_angle_rad"), scalars, strict=True),
                             *((f"flow[{f}]", v) for f, v in zip(ids, mw, strict=True))])
-    return stamp(msg.header.stamp)
+    return stamp(st)
+
+
+#: PmuBatch's per-sample arrays (one entry per sample, as many as pmu_ids)
+PMU_BATCH_COLUMNS = ("stamp_sec", "stamp_nanosec", "seq", "bus", "frequency_hz", "rocof_hz_s",
+                     "voltage_pu", "voltage_angle_rad", "stat", "flow_count")
+
+
+def pmu_batch(msg, now: float | None = None) -> str | None:
+    """A PmuBatch's layout: every per-sample array as long as ``pmu_ids``, the flow counts
+    summing to the flow ids and the flow values, a stamp that is a sim time. Each sample's own
+    fields are :func:`pmu_fields`' (a bad one costs that sample, not the batch)."""
+    n = len(msg.pmu_ids)
+    for name in PMU_BATCH_COLUMNS:
+        if len(getattr(msg, name)) != n:
+            return f"{len(getattr(msg, name))} {name} for {n} samples"
+    n_flows = sum(msg.flow_count)
+    if len(msg.flow_ids) != n_flows or len(msg.flow_mw) != n_flows:
+        return (f"flow counts sum to {n_flows}, but {len(msg.flow_ids)} flow ids and "
+                f"{len(msg.flow_mw)} flow values")
+    return stamp(msg.header.stamp, now)
 
 
 def pmu_frame(msg, now: float | None) -> str | None:

@@ -1,5 +1,6 @@
 """`grid_sim` node: the plant. Steps the simulation on a fixed grid at a real-time factor,
-publishes /clock, impaired PMU samples when they arrive, and FaultEvents (applied / cleared: the
+publishes /clock, impaired PMU samples when they arrive (all of a step in one PmuBatch; on each
+PMU's own topic too while someone listens there), and FaultEvents (applied / cleared: the
 protection signal); applies each DC's q when that agent's DcStatus arrives.
 Logic: tac.runtime.PlantRunner over a tac.grid engine."""
 
@@ -21,9 +22,9 @@ from tac.errors import ConfigError, SimulationError, TacError
 from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
 from tac.runtime.plant import PlantLoop, PlantRunner, fleet_configs
-from tac_msgs.msg import DcStatus, FaultEvent, PlantEnergy, PmuSample
+from tac_msgs.msg import DcStatus, FaultEvent, PlantEnergy, PmuBatch, PmuSample
 from tac_msgs.srv import InjectFault
-from tac_ros import qos, topics, validate
+from tac_ros import pmu_batch, qos, topics, validate
 from tac_ros.convert import to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.lockstep import LockstepPlant
@@ -63,6 +64,7 @@ class GridSimNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
         self.energy_pub = self.create_publisher(PlantEnergy, topics.ENERGY, qos.RELIABLE)
+        self.batch_pub = self.create_publisher(PmuBatch, topics.PMU_BATCH, qos.pmu(p.lockstep))
         self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.pmu(p.lockstep))
                          for pid in runner.fleet.streams}
         # inputs in a callback group of their own, so that a multi-threaded executor serves them
@@ -154,11 +156,13 @@ class GridSimNode(Node):
 
     def _graph_ready(self) -> bool:
         agents = set(self.case.dc_ids) <= self._heard
-        peers = self.event_pub.get_subscription_count() > 0 and all(
-            p.get_subscription_count() > 0 for p in self.pmu_pubs.values()) and (
+        pmus = self.batch_pub.get_subscription_count() > 0 or all(
+            p.get_subscription_count() > 0 for p in self.pmu_pubs.values())
+        peers = self.event_pub.get_subscription_count() > 0 and pmus and (
             self.lockstep is None or self.lockstep.peers_subscribed())
         if agents and peers:
-            self.get_logger().info("graph ready: all agents heard, events and PMUs subscribed"
+            self.get_logger().info("graph ready: all agents heard, events and PMUs (the batch or "
+                                   "every PMU topic) subscribed"
                                    + (", lockstep ticks subscribed" if self.lockstep else ""))
             return True
         if time.perf_counter() - self._created > self.params.wait_for_graph_s:
@@ -217,9 +221,7 @@ class GridSimNode(Node):
             self._n_events += 1
             self.get_logger().info(f"t={ev.t:.3f}s fault {'applied' if ev.kind == 0 else 'cleared'}"
                                    f" at bus {ev.bus}")
-        for s in out.samples:
-            self.pmu_pubs[s.pmu_id].publish(_to_msg(s))
-        self._n_samples += len(out.samples)
+        self._publish_samples(out.samples)
         if out.energy is not None:
             self.energy_pub.publish(_energy_msg(out.energy))
         if self._steps % 60 == 0:
@@ -230,6 +232,19 @@ class GridSimNode(Node):
             self.lockstep.tick(self.plant.t, self._n_samples, self._n_events)
             if self.params.real_time_factor == 0:
                 self._owed = True  # as fast as possible: the next ack completing steps on
+
+    def _publish_samples(self, samples) -> None:
+        """The step's samples: one PmuBatch (none when empty), and each on its PMU's topic if
+        that has a subscriber (a recorder, a viewer, a supervisor taking per-PMU topics); an
+        unread topic costs no message (3,300 a second on WECC-179)."""
+        if not samples:
+            return
+        self.batch_pub.publish(pmu_batch.pack(samples, self.plant.t))
+        for s in samples:
+            pub = self.pmu_pubs[s.pmu_id]
+            if pub.get_subscription_count() > 0:
+                pub.publish(_to_msg(s))
+        self._n_samples += len(samples)
 
     def _report_pace(self) -> None:
         """/diagnostics: OK while stepping at the asked pace, WARN when behind (real time lost)."""

@@ -1,4 +1,4 @@
-"""`supervisor` node: per-PMU intake, alignment into frames with a wait deadline, repair of
+"""`supervisor` node: PMU intake (one PmuBatch per plant step, or one topic per PMU), alignment into frames with a wait deadline, repair of
 dropped / late / NaN samples, quality flags, /diagnostics. Logic: tac.repair.Supervisor."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from tac.pmu import PmuSample as CoreSample
 from tac.repair import Supervisor, SupervisorConfig
 from tac.runtime.lockstep import SUPERVISOR, Tick
 from tac.runtime.plant import fleet_configs
-from tac_msgs.msg import PmuFrame, PmuSample
-from tac_ros import qos, topics, validate
+from tac_msgs.msg import PmuBatch, PmuFrame, PmuSample
+from tac_ros import pmu_batch, qos, topics, validate
 from tac_ros.convert import now_s, to_seconds, to_stamp
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.lockstep import LockstepPeer
@@ -33,9 +33,14 @@ class SupervisorNode(Node):
             pmus, fps=pmus[0].fps, lag=p.lag_time_s, method=p.repair_method))
         self.diag = Diagnostics(self)
         self.frame_pub = self.create_publisher(PmuFrame, topics.FRAMES, qos.RELIABLE)
-        for c in pmus:  # each topic knows its PMU: a sample naming another one is malformed
-            self.create_subscription(PmuSample, topics.pmu(c.pmu_id), partial(self._on_sample, c),
+        self.pmus = {c.pmu_id: c for c in pmus}
+        if p.pmu_intake == "batch":
+            self.create_subscription(PmuBatch, topics.PMU_BATCH, self._on_batch,
                                      qos.pmu(p.lockstep))
+        else:  # each topic knows its PMU: a sample naming another one is malformed
+            for c in pmus:
+                self.create_subscription(PmuSample, topics.pmu(c.pmu_id),
+                                         partial(self._on_sample, c), qos.pmu(p.lockstep))
         self._n_frames = 0
         self.samples_in = 0
         # lockstep: samples are held until the plant's tick is complete, taken at its time
@@ -60,6 +65,34 @@ class SupervisorNode(Node):
         if s is not None:
             self._push(s, now)
 
+    def _on_batch(self, msg: PmuBatch) -> None:
+        n = len(msg.pmu_ids)
+        self.samples_in += n  # every sample that arrived, whatever became of it
+        if self.lockstep is not None:  # the plant counts every sample it sent
+            return self.lockstep.received_many("samples", self._batch_samples(msg), n)
+        now = now_s(self)
+        for s in self._batch_samples(msg, now):
+            self._push(s, now)
+
+    def _batch_samples(self, msg: PmuBatch, now: float | None = None) -> list[CoreSample]:
+        """The batch's samples; each one dropped is said so (tac_ros.validate), or the whole
+        batch (a broken layout; ``now``, not under lockstep: a stamp on another time base,
+        checked once, since the plant stamps the batch and its samples on one clock)."""
+        why = validate.pmu_batch(msg, now)
+        if why is not None:
+            self.diag.dropped_message(topics.PMU_BATCH, why)
+            return []
+        if now is not None and not self.diag.stamp_ok(topics.PMU_BATCH,
+                                                      to_seconds(msg.header.stamp), now):
+            return []
+        taken = []
+        for _, s, why in pmu_batch.unpack(msg, self.pmus):
+            if s is None:
+                self.diag.dropped_message(topics.PMU_BATCH, why)
+            else:
+                taken.append(s)
+        return taken
+
     def _sample(self, pmu, msg: PmuSample, now: float | None = None) -> CoreSample | None:
         """The core sample of PMU ``pmu`` (the topic's), or None (dropped, with a diagnostic):
         ids, lengths, values and stamp are checked first (tac_ros.validate); ``now`` (not
@@ -79,7 +112,8 @@ class SupervisorNode(Node):
     def _push(self, s: CoreSample, now: float) -> None:
         verdict = self.sup.push(s, now=now)
         if verdict in ("unknown", "malformed", "future", "duplicate"):  # not taken: dropped
-            self.diag.dropped_message(topics.pmu(s.pmu_id), self.sup.last_reject or verdict)
+            topic = topics.PMU_BATCH if self.params.pmu_intake == "batch" else topics.pmu(s.pmu_id)
+            self.diag.dropped_message(topic, self.sup.last_reject or verdict)
 
     # -- lockstep: samples are received at the plant's tick, frames emitted per tick -----------
     def _on_tick(self, tick: Tick, held: dict[str, list]) -> None:

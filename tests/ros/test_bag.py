@@ -60,3 +60,24 @@ def test_record_then_read_and_replay(ros, tmp_path):
     span = heard[-1][0] - heard[0][0]
     recorded = (msgs[-1].t_ns - msgs[0].t_ns) * 1e-9
     assert span == pytest.approx(recorded / 2.0, abs=0.1)
+
+
+def test_the_plants_best_effort_pmu_batches_are_recorded(ros, tmp_path):
+    """grid/pmu_batch is best effort, as the PMU topics: the recorder must subscribe so too,
+    or it would never match the plant's publisher."""
+    from tac_msgs.msg import PmuBatch
+    from tac_ros import qos
+    from tac_ros.bag import BagRecorder, decode, read_bag
+
+    src = ros.node("plant_like")
+    pub = src.create_publisher(PmuBatch, "/grid/pmu_batch", qos.PMU)
+    rec = BagRecorder(ros.node("recorder"), tmp_path / "bag", discover_period_s=0.05)
+    assert ros.spin_until(lambda: "/grid/pmu_batch" in rec.conns
+                          and pub.get_subscription_count() > 0)
+    ros.spin_for(0.2)
+    for i in range(3):
+        pub.publish(PmuBatch(pmu_ids=["pmu1"], seq=[i], flow_count=[0]))
+        ros.spin_for(0.05)
+    assert ros.spin_until(lambda: rec.count >= 3)
+    rec.close()
+    assert [list(decode(m).seq) for m in read_bag(tmp_path / "bag")] == [[0], [1], [2]]

@@ -184,23 +184,29 @@ def expect_counted(probe: Probe, readers: dict, rel: str, n: int, publish,
 class SampleSpy:
     """How many of the fuzzer's PmuSamples reached the supervisor (``n``) of those sent
     (``sent``): the PMU topics are best effort, and a busy subscriber's queue (depth 20) may
-    lose one before the node sees it. Wraps the node's intake while in a ``with`` block."""
+    lose one before the node sees it. A fuzzer's PmuBatch counts as the drops its frame_id
+    says (:func:`batch_msg`). Wraps the node's intake while in a ``with`` block."""
 
     def __init__(self, sup) -> None:
         self.sup, self.n, self.sent = sup, 0, 0
 
     def __enter__(self) -> SampleSpy:
-        take = self.sup._sample
+        take, take_batch = self.sup._sample, self.sup._batch_samples
 
         def spy(pmu, msg, *now):
             if msg.seq >= FUZZ_SEQ:
                 self.n += 1
             return take(pmu, msg, *now)
-        self.sup._sample = spy
+
+        def spy_batch(msg, *now):
+            if msg.header.frame_id.startswith(f"{FUZZ}:"):
+                self.n += int(msg.header.frame_id.split(":")[1])
+            return take_batch(msg, *now)
+        self.sup._sample, self.sup._batch_samples = spy, spy_batch
         return self
 
     def __exit__(self, *exc) -> None:
-        del self.sup._sample  # the class's method again
+        del self.sup._sample, self.sup._batch_samples  # the class's methods again
         if exc[0] is None and self.sent:  # the transport lost few: the fuzzing took place
             assert self.n >= 0.8 * self.sent, (self.n, self.sent)
 
@@ -269,6 +275,7 @@ def g():
             "fault_bus": 0, "horizon_s": 900.0, "real_time_factor": 0.5,
             "wait_for_graph_s": 60.0}})
         f = Fuzzed(h, nodes)
+        f.sup_pp, f.frames_pp = per_pmu_supervisor(h, f.sup, f.probe)
         assert h.spin_until(lambda: f.sim.started and f.sim.plant.t > 0.5, 90.0), "no start"
         yield f
         assert not f.sim.done, "the plant stopped during the fuzzing"
@@ -276,7 +283,34 @@ def g():
         h.close()
 
 
-# -- PmuSample -> supervisor -------------------------------------------------------------------
+PER_PMU = "/per_pmu"  #: namespace of the module's second supervisor, reading per-PMU topics
+
+
+def per_pmu_supervisor(h, sup, probe):
+    """A supervisor like ``sup`` that reads one topic per PMU (``pmu_intake: per_pmu``): the
+    plant's own (so the plant publishes them too), remapped from its namespace
+    :data:`PER_PMU`, where its frames go (recorded: returned)."""
+    from rclpy.parameter import Parameter
+
+    from tac_msgs.msg import PmuFrame
+    from tac_ros import topics
+    from tac_supervisor.supervisor_node import SupervisorNode
+
+    remaps = []
+    for pid, _, _ in _pmu_cases(sup):
+        remaps += ["-r", f"{topics.join(PER_PMU, topics.pmu(pid))}:={topics.join('', topics.pmu(pid))}"]
+    node = h.add(SupervisorNode(context=h.context, namespace=PER_PMU, cli_args=[
+        "--ros-args", *remaps], parameter_overrides=[
+        Parameter("case", value=sup.params.case),
+        Parameter("pmu_config", value=sup.params.pmu_config),
+        Parameter("pmu_intake", value="per_pmu"), Parameter("use_sim_time", value=True)]))
+    frames: list = []
+    probe.node.create_subscription(PmuFrame, topics.join(PER_PMU, topics.FRAMES),
+                                   probe.record(frames), 50)
+    return node, frames
+
+
+# -- PmuBatch, PmuSample -> supervisor ----------------------------------------------------------
 def _pmu_cases(sup):
     """(PMU id, bus, flows) of every PMU the supervisor reads."""
     from tac.grid import load_case
@@ -287,15 +321,22 @@ def _pmu_cases(sup):
 
 
 @st.composite
-def bad_sample(draw, pmus):
-    """(pmu index, defects): a sample of that PMU made malformed by each defect."""
+def bad_sample(draw, pmus, batch: bool = False):
+    """(pmu index, defects): a sample of that PMU made malformed by each defect. ``batch``: as
+    an entry of a PmuBatch, whose id names its PMU (an unknown one, then) and whose flow values
+    follow its flow ids (unequal lengths break the batch's layout: :func:`bad_batch`)."""
     i = draw(st.integers(0, len(pmus) - 1))
     pid, bus, flows = pmus[i]
     kinds = ["frame_id", "bus", "lengths", "flow_id", "value", "stamp"]
+    if batch:
+        kinds.remove("lengths")
     chosen = draw(st.lists(st.sampled_from(kinds), min_size=1, max_size=3, unique=True))
     d = {}
+    known = {p for p, _, _ in pmus}
     for k in chosen:
-        if k == "frame_id":
+        if k == "frame_id" and batch:
+            d[k] = draw(ODD_NAMES.filter(lambda s: s not in known))
+        elif k == "frame_id":
             other = [p for p, _, _ in pmus if p != pid]
             d[k] = draw(st.one_of(st.sampled_from(other), ODD_NAMES).filter(lambda s, p=pid: s != p))
         elif k == "bus":
@@ -350,12 +391,85 @@ def sample_msg(pmu, defects: dict, now: float):
     return m
 
 
-def test_supervisor_drops_and_counts_every_malformed_sample(g):
-    import numpy as np
+#: a broken PmuBatch: a per-sample array of another length, flow counts that do not sum to the
+#: flows, a header stamp no plant writes (each: one drop for the whole batch)
+BAD_LAYOUT = st.one_of(
+    st.tuples(st.just("column"), st.sampled_from(["stamp_sec", "stamp_nanosec", "seq", "bus",
+                                                  "frequency_hz", "rocof_hz_s", "voltage_pu",
+                                                  "voltage_angle_rad", "stat", "flow_count"]),
+              st.integers(-3, 3).filter(bool)),
+    st.tuples(st.just("flow_mw"), st.integers(-3, 3).filter(bool)),
+    st.tuples(st.just("header"), BAD_STAMP))
+
+
+@st.composite
+def bad_batch(draw, pmus):
+    """(entries, layout): a PmuBatch of malformed entries (:func:`bad_sample`), each one drop,
+    or with a broken ``layout`` (:data:`BAD_LAYOUT`), one drop for all."""
+    entries = draw(st.lists(bad_sample(pmus, batch=True), min_size=1, max_size=4))
+    return entries, draw(st.one_of(st.none(), BAD_LAYOUT))
+
+
+def batch_msg(samples: list, now: float, layout=None, tag: int | None = None):
+    """The PmuBatch of PmuSample messages ``samples`` (their fields as columns), with a broken
+    ``layout`` if given; header.frame_id ``fuzz:<tag>`` (the drops it must cost, for
+    :class:`SampleSpy`; default: one per entry, or one with a layout)."""
+    from tac_msgs.msg import PmuBatch
+
+    m = PmuBatch(pmu_ids=[s.header.frame_id for s in samples],
+                 stamp_sec=[s.header.stamp.sec for s in samples],
+                 stamp_nanosec=[s.header.stamp.nanosec for s in samples],
+                 seq=[s.seq for s in samples], bus=[s.bus for s in samples],
+                 frequency_hz=[s.frequency_hz for s in samples],
+                 rocof_hz_s=[s.rocof_hz_s for s in samples],
+                 voltage_pu=[s.voltage_pu for s in samples],
+                 voltage_angle_rad=[s.voltage_angle_rad for s in samples],
+                 stat=[s.stat for s in samples], flow_count=[len(s.flow_ids) for s in samples],
+                 flow_ids=[f for s in samples for f in s.flow_ids],
+                 flow_mw=[v for s in samples for v in s.flow_mw])
+    set_stamp(m, "now", 0, now)
+    if layout is not None and layout[0] == "header":
+        set_stamp(m, *layout[1], now)
+    elif layout is not None:  # one array longer or shorter than the others make it
+        name, delta = ("flow_mw", layout[1]) if layout[0] == "flow_mw" else layout[1:]
+        col = list(getattr(m, name))
+        shorter = delta < 0 and len(col) >= -delta
+        setattr(m, name, col[:delta] if shorter else col + [col[0] if col else 1] * abs(delta))
+    n = tag if tag is not None else 1 if layout is not None else len(samples)
+    m.header.frame_id = f"{FUZZ}:{n}"
+    return m
+
+
+def test_supervisor_drops_and_counts_every_malformed_batch(g):
+    """The plant's intake (one PmuBatch per step): each malformed entry is dropped on its own
+    (test_supervisor_node: the good ones beside it are taken), a broken batch is dropped whole;
+    each drop counted once and named."""
 
     from tac_ros import topics
 
     sup, probe = g.sup, g.probe
+    pmus = _pmu_cases(sup)
+
+    @fuzz()
+    @given(bad_batch(pmus))
+    def run(spec):
+        entries, layout = spec
+        now = now_of(sup)
+        m = batch_msg([sample_msg(pmus[i], d, now) for i, d in entries], now, layout)
+        n = 1 if layout is not None else len(entries)
+        expect_counted(probe, {sup: counted(sup)}, topics.PMU_BATCH, n,
+                       lambda: probe.publish(topics.PMU_BATCH, m), spy)
+    with SampleSpy(sup) as spy:
+        run()
+    frames_still_come(g, probe.frames)
+
+
+def test_supervisor_drops_and_counts_every_malformed_sample(g):
+    """A supervisor reading per-PMU topics (PMUs streaming on their own, a bag replayed):
+    every malformed sample dropped, counted once, named; its frames still come."""
+    from tac_ros import topics
+
+    sup, probe = g.sup_pp, g.probe
     pmus = _pmu_cases(sup)
 
     @fuzz()
@@ -370,10 +484,16 @@ def test_supervisor_drops_and_counts_every_malformed_sample(g):
                            lambda r=rel, ms=msgs: [probe.publish(r, m) for m in ms], spy)
     with SampleSpy(sup) as spy:
         run()
-    # still at work: frames keep coming, complete, and nothing malformed reached them
-    n = len(probe.frames)
-    assert g.spin_until(lambda: len(probe.frames) >= n + 30, 20.0), "no frames after the fuzzing"
-    last = probe.frames[-1]
+    frames_still_come(g, g.frames_pp)
+
+
+def frames_still_come(g, frames: list) -> None:
+    """Still at work: frames keep coming, complete, and nothing malformed reached them."""
+    import numpy as np
+
+    n = len(frames)
+    assert g.spin_until(lambda: len(frames) >= n + 30, 20.0), "no frames after the fuzzing"
+    last = frames[-1]
     assert np.isfinite(last.values).all() and np.all(np.abs(last.values) < 1e6), list(last.values)
 
 
@@ -386,14 +506,15 @@ def tolerated_sample(draw, pmus):
     return i, kind, draw(st.floats(0.5, 50.0))
 
 
-def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g):
+@pytest.mark.parametrize("intake", ["batch", "per_pmu"])
+def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g, intake):
     """NaN values and STAT data-invalid are repaired like lost samples (counted invalid), old
     stamps are late (counted), a second sample for a slot is dropped (counted): none is lost
-    without a count, none breaks the frames."""
+    without a count, none breaks the frames. In a PmuBatch or on per-PMU topics."""
     from tac_msgs.msg import PmuSample
     from tac_ros import topics
 
-    sup, probe = g.sup, g.probe
+    sup, probe = (g.sup, g.probe) if intake == "batch" else (g.sup_pp, g.probe)
     pmus = _pmu_cases(sup)
     core = sup.sup
 
@@ -404,6 +525,7 @@ def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g):
     @given(st.lists(tolerated_sample(pmus), min_size=1, max_size=4))
     def run(batch):
         before, a0 = accounted(), spy.n
+        entries = []
         for i, kind, dt in batch:
             now = now_of(sup)
             m = sample_msg(pmus[i], {}, now)
@@ -413,18 +535,20 @@ def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g):
                 m.stat = PmuSample.STAT_DATA_INVALID
             elif kind == "old":
                 set_stamp(m, "old", dt, now)
-            probe.publish(topics.pmu(pmus[i][0]), m)
-            if kind == "dup":
-                probe.publish(topics.pmu(pmus[i][0]), m)
-        sent = sum(2 if k == "dup" else 1 for _, k, _ in batch)
+            entries += [m, m] if kind == "dup" else [m]
+        if intake == "batch":
+            probe.publish(topics.PMU_BATCH, batch_msg(entries, now_of(sup), tag=len(entries)))
+        else:
+            for m in entries:
+                probe.publish(topics.pmu(m.header.frame_id), m)
+        sent = len(entries)
         g.spin_until(lambda: spy.n >= a0 + sent, 5.0)
         spy.sent += sent
         n = spy.n - a0  # (a copy taken for its slot displaces the real sample: that one counts)
         assert g.spin_until(lambda: accounted() >= before + n, 10.0), (accounted() - before, n)
     with SampleSpy(sup) as spy:
         run()
-    n = len(probe.frames)
-    assert g.spin_until(lambda: len(probe.frames) >= n + 30, 20.0), "no frames after the fuzzing"
+    frames_still_come(g, probe.frames if intake == "batch" else g.frames_pp)
 
 
 # -- PmuFrame, FaultEvent -> coordinator ---------------------------------------------------------
@@ -894,16 +1018,15 @@ def test_lockstep_peers_and_plant_drop_and_count_malformed_ticks_acks_and_data(t
     unsigned = ("unsigned", "foreign_key", "garbage_signature")  # nothing accepted yet to be older than
 
     @fuzz(EXAMPLES // 3)
-    @given(st.lists(bad_sample(pmus), min_size=1, max_size=3), st.lists(bad_frame(), max_size=2),
+    @given(st.lists(bad_sample(pmus, batch=True), min_size=1, max_size=3),
+           st.lists(bad_frame(), max_size=2),
            st.lists(bad_event(buses), max_size=2),
            st.lists(bad_command(f.dcs).filter(lambda c: c[1]["how"] in unsigned), max_size=2))
     def data(samples, frames, events, commands):
         sup, coord = f.sup, f.coord
-        for i, d in samples:
-            rel = topics.pmu(pmus[i][0])
-            expect_counted(probe, {sup: counted(sup)}, rel, 1, lambda r=rel, i=i, d=d:
-                           probe.publish(r, sample_msg(pmus[i], d, now_of(sup)),
-                                         profile=keep_all))
+        m = batch_msg([sample_msg(pmus[i], d, now_of(sup)) for i, d in samples], now_of(sup))
+        expect_counted(probe, {sup: counted(sup)}, topics.PMU_BATCH, len(samples),
+                       lambda: probe.publish(topics.PMU_BATCH, m, profile=keep_all))
         if frames and probe.frames:  # dropped when the coordinator handles the next tick
             msgs = [frame_msg(probe.frames[-1], d, now_of(coord)) for d in frames]
             expect_counted(probe, {coord: counted(coord)}, topics.FRAMES, len(msgs),

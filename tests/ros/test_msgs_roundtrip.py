@@ -14,6 +14,7 @@ def _samples():
         FaultEvent,
         LockstepAck,
         LockstepTick,
+        PmuBatch,
         PmuFrame,
         PmuSample,
         SwitchCommand,
@@ -46,7 +47,13 @@ def _samples():
     la = stamp(LockstepAck(role=LockstepAck.ROLE_AGENT, dc_id="dc63", run_id=2**63 + 5, tick_seq=61,
                            t_s=2.0333333333333337, commands_received=1, applied_decision_id=1,
                            next_due_s=float("inf")), "agent:dc63")
-    return [s, f, e, c, d, k, lt, la]
+    b = stamp(PmuBatch(pmu_ids=["pmu14", "pmu6"], stamp_sec=[12, 12],
+                       stamp_nanosec=[345_000_000, 328_333_333], seq=[7, 2**63 + 1],
+                       bus=[14, 6], frequency_hz=[59.98, 60.01], rocof_hz_s=[-0.02, 0.0],
+                       voltage_pu=[1.01, 0.99], voltage_angle_rad=[-0.3, 0.1],
+                       stat=[PmuSample.STAT_SYNC_LOST, 0], flow_count=[2, 0],
+                       flow_ids=["6-7", "4-16"], flow_mw=[410.5, -22.0]), "grid")
+    return [s, f, e, c, d, k, lt, la, b]
 
 
 def _fields(msg) -> dict:
@@ -58,9 +65,9 @@ def _fields(msg) -> dict:
     return out
 
 
-@pytest.mark.parametrize("index", range(8), ids=["PmuSample", "PmuFrame", "FaultEvent",
+@pytest.mark.parametrize("index", range(9), ids=["PmuSample", "PmuFrame", "FaultEvent",
                                                   "SwitchCommand", "DcStatus", "CoordinationDecision",
-                                                  "LockstepTick", "LockstepAck"])
+                                                  "LockstepTick", "LockstepAck", "PmuBatch"])
 def test_round_trip(ros, index):
     msg = _samples()[index]
     node = ros.node("roundtrip")

@@ -1,6 +1,7 @@
 """The supervisor node behind the plant node (in-process, sim time): frames stay complete under
 20 % random drops plus bursts and latency, measured in sim time (lockstep, so the machine's load
-cannot change what arrives when); malformed samples are dropped with a diagnostic."""
+cannot change what arrives when); malformed samples are dropped with a diagnostic, from a
+PmuBatch (the plant's one message per step) or a per-PMU topic."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from rclpy.parameter import Parameter
 pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
 
-def _nodes(ros, repo):
+def _nodes(ros, repo, intake: str = "batch"):
     from tac_grid_sim.grid_sim_node import GridSimNode
     from tac_supervisor.supervisor_node import SupervisorNode
 
@@ -22,7 +23,7 @@ def _nodes(ros, repo):
         Parameter("fault_bus", value=8)]))
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
-        Parameter("use_sim_time", value=True)]))
+        Parameter("pmu_intake", value=intake), Parameter("use_sim_time", value=True)]))
     return sim, sup
 
 
@@ -74,7 +75,7 @@ def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):
 
     from tac_msgs.msg import PmuSample
 
-    _, sup = _nodes(ros, repo)
+    _, sup = _nodes(ros, repo, "per_pmu")
     probe = ros.node("probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
@@ -85,3 +86,41 @@ def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):
     pub.publish(bad)
     assert ros.spin_until(lambda: any("1 flows for 2 flow ids" in d.status[0].message
                                       for d in diags), 5.0)
+
+
+def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
+    """One PmuBatch with a good sample and a bad one: the bad one is dropped, named by its
+    index and PMU, the good one taken; a batch whose arrays disagree is dropped whole."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tac_msgs.msg import PmuBatch
+    from tac_ros import qos
+
+    sim, sup = _nodes(ros, repo)
+    probe = ros.node("probe")
+    diags = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
+    pub = probe.create_publisher(PmuBatch, "/grid/pmu_batch", qos.LOCKSTEP)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0 and sim.plant.t > 0.5, 20.0)
+    pmu6 = sup.pmus["pmu6"]
+    t = sim.plant.t
+    sec, ns = int(t), int((t - int(t)) * 1e9)
+    good = 2**40
+    m = PmuBatch(pmu_ids=["pmu6", "pmu6"], stamp_sec=[sec, sec], stamp_nanosec=[ns, ns],
+                 seq=[good, good + 1], bus=[pmu6.bus, pmu6.bus], frequency_hz=[60.0, 60.0],
+                 rocof_hz_s=[0.0, 0.0], voltage_pu=[1.0, 1.0], voltage_angle_rad=[0.0, 0.0],
+                 stat=[0, 0], flow_count=[len(pmu6.flows), 1],
+                 flow_ids=[*pmu6.flows, "no-such-line"], flow_mw=[1.0] * (len(pmu6.flows) + 1))
+    m.header.stamp.sec, m.header.stamp.nanosec = sec, ns
+    pub.publish(m)
+
+    def said(text):
+        return any(text in s.message for d in diags for s in d.status)
+    assert ros.spin_until(lambda: said("sample 1 (PMU pmu6): flow ids ['no-such-line']"), 5.0)
+    st = sup.sup.pmu_stats[list(sup.pmus).index("pmu6")]
+    assert st.max_seq >= good  # the good entry was taken
+    assert not said("sample 0 (PMU pmu6)")
+    broken = PmuBatch(pmu_ids=["pmu6"], stamp_sec=[sec], stamp_nanosec=[ns], seq=[1, 2])
+    broken.header.stamp.sec = sec
+    pub.publish(broken)
+    assert ros.spin_until(lambda: said("2 seq for 1 samples"), 5.0)
