@@ -24,6 +24,7 @@
   ros__parameters:
     use_sim_time: true
     pmu_config: ""
+    pmu_intake: batch       # grid/pmu_batch, one message per plant step; per_pmu: grid/pmu/<id>
     lag_time_s: 0.1
     repair_method: minimal-error
     poll_period_s: 0.005

@@ -12,7 +12,7 @@ string dc_id                  # ROLE_AGENT: its DC; empty for the other roles
 uint64 run_id                 # the run of the tick acked
 uint64 tick_seq               # the tick acked
 float64 t_s                   # its sim time
-uint64 samples_received       # supervisor: PmuSamples received (every message, dropped ones too)
+uint64 samples_received       # supervisor: PMU samples received (batched or not, dropped ones too)
 uint64 frames_sent            # supervisor: PmuFrames published
 uint64 events_received        # coordinator: FaultEvents received
 uint64 frames_received        # coordinator: PmuFrames received

@@ -6,5 +6,5 @@ std_msgs/Header header   # stamp: t_s rounded to ns (for tools); frame_id "grid"
 uint64 run_id            # this plant run (random, non-zero)
 uint64 seq               # 0 before the first step, then +1 per step
 float64 t_s              # sim time after the step (exact; the barrier compares this)
-uint64 samples_total     # PmuSamples the plant has published so far (all PMU topics)
+uint64 samples_total     # PMU samples the plant has published so far (each once: PmuBatch entries)
 uint64 events_total      # FaultEvents the plant has published so far

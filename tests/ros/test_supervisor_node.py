@@ -112,15 +112,16 @@ def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
                  stat=[0, 0], flow_count=[len(pmu6.flows), 1],
                  flow_ids=[*pmu6.flows, "no-such-line"], flow_mw=[1.0] * (len(pmu6.flows) + 1))
     m.header.stamp.sec, m.header.stamp.nanosec = sec, ns
-    pub.publish(m)
 
     def said(text):
         return any(text in s.message for d in diags for s in d.status)
-    assert ros.spin_until(lambda: said("sample 1 (PMU pmu6): flow ids ['no-such-line']"), 5.0)
+    # best effort: published until it arrives (the reader may match this writer a little later)
+    assert ros.spin_until(lambda: said("sample 1 (PMU pmu6): flow ids ['no-such-line']")
+                          or pub.publish(m) or ros.spin_for(0.05) or False, 5.0)
     st = sup.sup.pmu_stats[list(sup.pmus).index("pmu6")]
     assert st.max_seq >= good  # the good entry was taken
     assert not said("sample 0 (PMU pmu6)")
     broken = PmuBatch(pmu_ids=["pmu6"], stamp_sec=[sec], stamp_nanosec=[ns], seq=[1, 2])
     broken.header.stamp.sec = sec
-    pub.publish(broken)
-    assert ros.spin_until(lambda: said("2 seq for 1 samples"), 5.0)
+    assert ros.spin_until(lambda: said("2 seq for 1 samples")
+                          or pub.publish(broken) or ros.spin_for(0.05) or False, 5.0)
