@@ -223,12 +223,15 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, qos.RELIABLE)
     with ProcessGroup(processes(spec, str(graph), over), quiet=True) as group:
         end = time.monotonic() + timeout
-        why = ""
+        why, cpu0 = "", None
         while not out.with_suffix(".json").exists() and not why:
             if time.monotonic() > end:
                 why = f"timed out after {timeout:.0f} s"
             why = why or group.poll()
             ex.spin_once(timeout_sec=0.01)
+            if cpu0 is None and any(t > 0 for _, t in ticks):  # stepping: the run starts
+                cpu0 = (time.perf_counter(), node_cpu(group))
+        cpu = cpu_cores(cpu0, node_cpu(group)) if cpu0 is not None and not why else {}
         group.stop()
         failures = group.failure_report()
     node.destroy_node()
@@ -245,7 +248,35 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
             "sim_s": s1 - s0, "wall_s": w1 - w0, "pmus": n_pmus,
             "fps_min": float(rates.min()) if n_pmus else 0.0,
             "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes),
-            "fps_supervisor": supervisor_fps(sup_in, n_pmus, s0)}
+            "fps_supervisor": supervisor_fps(sup_in, n_pmus, s0), "cpu": cpu}
+
+
+def node_cpu(group) -> dict[str, float]:
+    """CPU seconds (user + system) each running node process has used so far, by its label
+    (Linux /proc); a node already gone is left out."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[str, float] = {}
+    for run in group.runs:
+        try:
+            fields = Path(f"/proc/{run.popen.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        out[run.node.label] = out.get(run.node.label, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def cpu_cores(start: tuple[float, dict[str, float]], now: dict[str, float]) -> dict[str, float]:
+    """Cores each node used since ``start`` (wall time, CPU seconds by label)."""
+    wall = max(time.perf_counter() - start[0], 1e-9)
+    return {k: (v - start[1][k]) / wall for k, v in now.items() if k in start[1]}
+
+
+def cpu_line(cpu: dict[str, float]) -> str:
+    """``grid_sim 0.57, supervisor 0.14, coordinator 0.06, 7 agents 0.09; 0.86 in all``."""
+    agents = [v for k, v in cpu.items() if k.startswith("ibr_agent")]
+    parts = [f"{k} {v:.2f}" for k, v in cpu.items() if not k.startswith("ibr_agent")]
+    parts += [f"{len(agents)} agents {sum(agents):.2f}"] if agents else []
+    return f"{', '.join(parts)}; {sum(cpu.values()):.2f} in all"
 
 
 HEADROOM_PACE = 2.0  #: the headroom run's asked real-time factor (above what 2 cores reach)
@@ -308,6 +339,9 @@ def run(args: argparse.Namespace) -> int:
           f"own figure {g['rtf_plant']:.3f}); {g['pmus']} PMUs received at {g['fps_mean']:.1f} "
           f"fps mean, {g['fps_min']:.1f} min (per sim s) here, {g['fps_supervisor']:.1f} fps per "
           f"PMU at the supervisor (its samples_in between its first and last /diagnostics)")
+    if g["cpu"]:
+        print(f"CPU per node process over the run (cores, of {os.cpu_count()}): "
+              f"{cpu_line(g['cpu'])}", flush=True)
     if args.headroom:
         # paced above what it can reach, not unpaced: a zero-period timer would spin the node's
         # executor flat out and take the CPU the step needs

@@ -19,3 +19,27 @@ def test_fewer_than_two_reports_give_nan():
     assert math.isnan(supervisor_fps([], 55, 0.0))
     assert math.isnan(supervisor_fps([(3.0, 100)], 55, 0.0))
     assert math.isnan(supervisor_fps([(3.0, 100), (4.0, 200)], 0, 0.0))
+
+
+def test_cpu_per_node_is_read_from_proc_and_agents_are_summed():
+    import subprocess
+    import sys
+    import time
+    from types import SimpleNamespace
+
+    from tac_ros.bench_graph import cpu_cores, cpu_line, node_cpu
+
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    idle = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        group = SimpleNamespace(runs=[SimpleNamespace(popen=busy, node=SimpleNamespace(label="busy")),
+                                      SimpleNamespace(popen=idle, node=SimpleNamespace(label="idle"))])
+        start = (time.perf_counter(), node_cpu(group))
+        time.sleep(1.0)
+        cores = cpu_cores(start, node_cpu(group))
+    finally:
+        busy.kill(), idle.kill(), busy.wait(), idle.wait()
+    assert cores["busy"] > 0.3 and cores["idle"] < 0.1, cores
+    line = cpu_line({"grid_sim": 0.57, "supervisor": 0.14, "ibr_agent_dc6": 0.05,
+                     "ibr_agent_dc7": 0.04})
+    assert line == "grid_sim 0.57, supervisor 0.14, 2 agents 0.09; 0.80 in all"
