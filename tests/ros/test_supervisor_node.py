@@ -125,3 +125,24 @@ def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
     broken.header.stamp.sec = sec
     assert ros.spin_until(lambda: said("2 seq for 1 samples")
                           or pub.publish(broken) or ros.spin_for(0.05) or False, 5.0)
+
+
+def test_the_plant_publishes_a_pmu_topic_only_while_someone_listens(ros, repo):
+    """Every step's samples go out in one PmuBatch; a PMU's own topic carries its samples only
+    while it has a subscriber (a recorder, a viewer, a supervisor reading per-PMU topics)."""
+    from tac_msgs.msg import PmuBatch, PmuSample
+    from tac_ros import qos
+
+    sim, _ = _nodes(ros, repo)
+    calls = {pid: 0 for pid in ("pmu6", "pmu7")}
+    for pid in calls:
+        real = sim.pmu_pubs[pid].publish
+        sim.pmu_pubs[pid].publish = lambda m, p=pid, f=real: (calls.__setitem__(p, calls[p] + 1),
+                                                              f(m))
+    probe = ros.node("probe")
+    got, batches = [], []
+    probe.create_subscription(PmuSample, "/grid/pmu/pmu6", got.append, qos.PMU)
+    probe.create_subscription(PmuBatch, "/grid/pmu_batch", batches.append, qos.PMU)
+    assert ros.spin_until(lambda: sim.done, 30.0)
+    assert got and calls["pmu6"] >= len(got) and calls["pmu7"] == 0
+    assert any("pmu7" in b.pmu_ids for b in batches)
