@@ -100,11 +100,17 @@ class Session:
         return dict(self.node.get_topic_names_and_types())
 
     def wait_for_topic(self, topic: str, timeout: float) -> str | None:
-        """`topic`'s type once the graph has it; None on a stop request; TacError after timeout."""
-        self.spin_until(lambda: topic in self.topics(), timeout)
+        """`topic`'s type once the graph has a publisher of it (whose QoS the subscription must
+        match: a subscriber alone, discovered first, says nothing of it); None on a stop
+        request; TacError after timeout if the graph has no such topic at all."""
+        self.spin_until(lambda: topic in self.topics()
+                        and self.node.count_publishers(topic) > 0, timeout)
         if self.stop.requested:
             return None
         types = self.topics().get(topic)
+        if types is not None and self.node.count_publishers(topic) == 0:
+            print(f"{topic}: no publisher after {timeout:g} s; subscribing reliable (a "
+                  "best-effort publisher that comes later will not be heard)", file=sys.stderr)
         if types is None:
             from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 

@@ -121,3 +121,35 @@ def test_hz_reports_the_rate_and_stops_on_ctrl_c(publisher):
         _, err = proc.communicate(timeout=10)
     assert rc == 0 and "Traceback" not in err, err
     assert took < 2.0, took
+
+
+def test_a_best_effort_publisher_found_after_a_subscriber_is_still_heard(ros):
+    """The topic is known first from a subscriber (the supervisor's on grid/pmu_batch, say):
+    echo waits for the publisher and takes its best-effort QoS, as ros2 topic echo does."""
+    from tac_ros import qos
+
+    node = ros.node("topic_cli_late_publisher")
+    node.create_subscription(type(_sample(0)), TOPIC + "_late", lambda m: None, qos.PMU)
+    stop = threading.Event()
+    spinner = threading.Thread(target=ros.spin_until, args=(stop.is_set, 120.0), daemon=True)
+    spinner.start()
+    try:
+        time.sleep(0.5)
+        mine = node.count_subscribers(TOPIC + "_late")  # (this process's, as the graph has it)
+        echo = subprocess.Popen([*TAC, "echo", TOPIC + "_late", "--once", "--timeout", "20"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # until the echo process subscribes (it did at once before it waited for a publisher),
+        # or long enough to have found the subscriber's topic
+        end = time.monotonic() + 8.0
+        while time.monotonic() < end and node.count_subscribers(TOPIC + "_late") <= mine:
+            time.sleep(0.1)
+        pub = node.create_publisher(type(_sample(0)), TOPIC + "_late", qos.PMU)
+        seq = iter(range(1, 10**6))
+        node.create_timer(0.05, lambda: pub.publish(_sample(next(seq))))
+        out, err = echo.communicate(timeout=60)
+    finally:
+        stop.set()
+        spinner.join(5)
+    assert echo.returncode == 0, err
+    assert "incompatible QoS" not in err, err
+    assert out.count("---\n") == 1 and "frame_id: pmu_test" in out, (out, err)
