@@ -43,6 +43,7 @@ class SupervisorNode(Node):
                                          partial(self._on_sample, c), qos.pmu(p.lockstep))
         self._n_frames = 0
         self.samples_in = 0
+        self._before_clock = 0  # samples received before this node's first /clock
         # lockstep: samples are held until the plant's tick is complete, taken at its time
         self.lockstep: LockstepPeer | None = None
         if p.lockstep:
@@ -61,6 +62,8 @@ class SupervisorNode(Node):
         if self.lockstep is not None:  # every message counts: the plant counts what it sent
             return self.lockstep.received("samples", self._sample(pmu, msg))
         now = now_s(self)  # the arrival time: read once (3,300 samples/s on WECC-179)
+        if not self._on_clock(now, 1):
+            return
         s = self._sample(pmu, msg, now)
         if s is not None:
             self._push(s, now)
@@ -71,8 +74,24 @@ class SupervisorNode(Node):
         if self.lockstep is not None:  # the plant counts every sample it sent
             return self.lockstep.received_many("samples", self._batch_samples(msg), n)
         now = now_s(self)
+        if not self._on_clock(now, n):
+            return
         for s in self._batch_samples(msg, now):
             self._push(s, now)
+
+    def _on_clock(self, now: float, n: int) -> bool:
+        """False before this node's first /clock (sim time reads 0 while the plant has stepped:
+        a supervisor started into a running graph): those ``n`` samples are not taken, counted
+        and said once when the clock comes, not each reported as "ahead" of t = 0."""
+        if now > 0.0:
+            if self._before_clock:
+                self.get_logger().info(f"on the graph's clock from t={now:.3f}s: "
+                                       f"{self._before_clock} PMU samples received before it "
+                                       "were not taken")
+                self._before_clock = 0
+            return True
+        self._before_clock += n
+        return False
 
     def _batch_samples(self, msg: PmuBatch, now: float | None = None) -> list[CoreSample]:
         """The batch's samples; each one dropped is said so (tac_ros.validate), or the whole

@@ -80,12 +80,13 @@ def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
     pub = probe.create_publisher(PmuSample, "/grid/pmu/pmu6", 10)
-    assert ros.spin_until(lambda: pub.get_subscription_count() > 0)
+    # on the graph's clock (before it, samples are not taken: see below)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0
+                          and sup.get_clock().now().nanoseconds > 0, 10.0)
     bad = PmuSample(bus=6, flow_ids=["6-7", "5-6"], flow_mw=[1.0])
     bad.header.frame_id = "pmu6"
-    pub.publish(bad)
     assert ros.spin_until(lambda: any("1 flows for 2 flow ids" in d.status[0].message
-                                      for d in diags), 5.0)
+                                      for d in diags) or pub.publish(bad) or False, 5.0)
 
 
 def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
@@ -146,3 +147,38 @@ def test_the_plant_publishes_a_pmu_topic_only_while_someone_listens(ros, repo):
     assert ros.spin_until(lambda: sim.done, 30.0)
     assert got and calls["pmu6"] >= len(got) and calls["pmu7"] == 0
     assert any("pmu7" in b.pmu_ids for b in batches)
+
+
+def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, repo):
+    """A supervisor started into a running graph gets samples before its first /clock (its sim
+    time reads 0): not taken, no "ahead" drop per sample; once the clock comes it takes them."""
+    from rosgraph_msgs.msg import Clock
+
+    from tac.pmu import PmuSample as CoreSample
+    from tac_msgs.msg import PmuBatch
+    from tac_ros import qos
+    from tac_ros.convert import to_stamp
+    from tac_ros.pmu_batch import pack
+    from tac_supervisor.supervisor_node import SupervisorNode
+
+    sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
+        Parameter("case", value="kundur"), Parameter("use_sim_time", value=True)]))
+    c = sup.pmus["pmu6"]
+    probe = ros.node("probe")
+    pub = probe.create_publisher(PmuBatch, "/grid/pmu_batch", qos.PMU)
+    clock = probe.create_publisher(Clock, "/clock", qos.CLOCK)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0)
+    ros.spin_for(0.5)
+
+    def batch(t):
+        s = CoreSample(c.pmu_id, int(t * 60), c.bus, t, 60.0, 0.0, 1.0, 0.0, tuple(c.flows),
+                       np.ones(len(c.flows)))
+        return pack([s], t)
+    assert ros.spin_until(lambda: sup._before_clock >= 3 or pub.publish(batch(41.0)) or False, 5.0)
+    assert sup.diag.dropped == 0 and sup.samples_in >= 3
+    clock.publish(Clock(clock=to_stamp(41.05)))
+    assert ros.spin_until(lambda: sup.get_clock().now().nanoseconds > 0, 5.0)
+    assert ros.spin_until(lambda: sup._before_clock == 0 or pub.publish(batch(41.0167)) or False,
+                          5.0)
+    st = sup.sup.pmu_stats[list(sup.pmus).index("pmu6")]
+    assert st.received + st.late >= 1 and sup.diag.dropped == 0
