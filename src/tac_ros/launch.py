@@ -226,9 +226,12 @@ class ProcessGroup:
 
     def failed(self, codes: list[int]) -> list[tuple[str, int]]:
         """(node, code) of each exit during the run that was not clean, then of each node that
-        did not stop cleanly (`codes`: from :meth:`stop`)."""
-        return self.failures + [(r.node.label, c) for r, c in zip(self.runs, codes, strict=True)
-                                if c not in CLEAN and not r.reported]
+        did not stop cleanly (`codes`: from :meth:`stop`); in the graph's node order (two
+        nodes killed at once exit in either order), a node's exits in the order they came."""
+        order = {n.label: i for i, n in enumerate(self.nodes)}
+        late = [(r.node.label, c) for r, c in zip(self.runs, codes, strict=True)
+                if c not in CLEAN and not r.reported]
+        return sorted(self.failures, key=lambda f: order.get(f[0], len(order))) + late
 
     def __exit__(self, *exc) -> None:
         self.stop()
