@@ -19,8 +19,7 @@ from tac.pmu import PmuConfig
 from tac.pmu import PmuSample as CoreSample
 from tac_ros import validate
 from tac_ros.convert import to_stamp
-
-NS = 1_000_000_000
+from tac_ros.validate import NS
 
 
 class Stamp(NamedTuple):

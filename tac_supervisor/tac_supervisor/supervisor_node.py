@@ -1,5 +1,6 @@
-"""`supervisor` node: PMU intake (one PmuBatch per plant step, or one topic per PMU), alignment into frames with a wait deadline, repair of
-dropped / late / NaN samples, quality flags, /diagnostics. Logic: tac.repair.Supervisor."""
+"""`supervisor` node: PMU intake (one PmuBatch per plant step, or one topic per PMU), alignment
+into frames with a wait deadline, repair of dropped / late / NaN samples, quality flags,
+/diagnostics. Logic: tac.repair.Supervisor."""
 
 from __future__ import annotations
 
