@@ -20,7 +20,7 @@ from tac.learn import all_combos, load_model
 from tac.runtime import CapturedY0, DcRoster, FeatureCapture, parse_feature_names
 from tac.runtime.confirm import CommandTracker
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick
-from tac.runtime.roster import ERROR, OK, health
+from tac.runtime.roster import ERROR, OK, WARN, health
 from tac.runtime.switch_delay import SwitchDelay
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
 from tac_ros import qos, topics, validate
@@ -153,7 +153,7 @@ class CoordinatorNode(Node):
             if self._decided_event != event_id:
                 why = self.capture.why_no_y0()
                 self.get_logger().error(f"fault {event_id}: no decision {DECISION_DEADLINE_S:g}"
-                                        f" s after clearing: {why}")
+                                        f" s after clearing: {why}; it is taken when they come")
                 self.diag.publish(ERROR, f"fault {event_id}: no decision: {why}",
                                   {"event_id": event_id})
         timer = self.create_timer(DECISION_DEADLINE_S, check)
@@ -205,8 +205,10 @@ class CoordinatorNode(Node):
             self.get_logger().info(f"fault {msg.event_id} applied at bus {msg.bus}, "
                                    f"t={msg.fault_time_s:.3f}s; steady-state p_tl frozen")
         else:  # CLEARED (validate: no other kind)
-            self.capture.fault_cleared(msg.clear_time_s)
             self._arm_deadline(msg.event_id)
+            got = self.capture.fault_cleared(msg.clear_time_s)
+            if got is not None:  # the span's frames came first (a loaded machine): decide now
+                self._decide(got)
 
     def _on_frame(self, msg: PmuFrame) -> None:
         if self.lockstep is not None and self._now is None:
@@ -277,6 +279,12 @@ class CoordinatorNode(Node):
                 self.destroy_timer(timer)
             timer = self.create_timer(delay, fire)
         self.capture.rearm()
+        late = now - cap.t_clear
+        if late > DECISION_DEADLINE_S:  # decided late, never skipped: said so
+            text = (f"decision {self.decision_id} (fault {self.event_id}) taken late: "
+                    f"{late:.3f} s after clearing (deadline {DECISION_DEADLINE_S:g} s)")
+            self.get_logger().warning(text)
+            self.diag.publish(WARN, text, {"event_id": self.event_id, "late_s": f"{late:.3f}"})
         self.get_logger().info(  # after sending: logging is off the critical path
             f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
             f"(all off {d.S_hat_all_off:.4g}), excluded={d.excluded}, {d.inference_ms:.2f} ms "

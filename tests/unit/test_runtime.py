@@ -68,7 +68,7 @@ def test_capture_counts_pre_fault_frames_that_arrive_after_the_protection_signal
     no decision when the whole window arrived late)."""
     cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=0.5)
     cap.fault_applied(2.0)  # before any frame of the window
-    assert cap._steady is None
+    assert cap.add_frame(1.40, {"p[6-7]": 1e3, "f[10]": 60.0, "f[14]": 60.0}) is None  # before it
     for k in range(30):  # 1.42 .. 2.0 s, arriving now
         t = 1.42 + k * 0.02
         cap.add_frame(t, {"p[6-7]": 100.0 + t, "f[10]": 60.0, "f[14]": 60.0})
@@ -96,6 +96,68 @@ def test_capture_leaves_incomplete_frames_out_and_says_why_when_none_is_complete
     assert cap.add_frame(2.15, {"p[6-7]": 1.0, "f[10]": float("nan"), "f[14]": 60.0}) is None
     assert cap.add_frame(2.3, {"p[6-7]": 1.0, "f[10]": 60.3, "f[14]": 60.0}) is None
     assert "no complete frame in y02's span" in cap.why_no_y0() and "f[10]" in cap.why_no_y0()
+
+
+def _event_frames():
+    """A fault at 2.0 s cleared at 2.05 s; frames at 60 fps from 0.5 s to 2.4 s (a ramp in the
+    flows, a swing in the frequencies): the frames and the two signals, as (kind, t, values)."""
+    frames = []
+    for k in range(30, 145):
+        t = k / 60
+        frames.append(("frame", t, {"p[6-7]": 100.0 + 7 * t, "f[10]": 60.0 + 0.3 * np.sin(9 * t),
+                                    "f[14]": 60.0 + 0.1 * np.cos(5 * t)}))
+    return frames, ("applied", 2.0, None), ("cleared", 2.05, None)
+
+
+def _capture_in(order):
+    cap = FeatureCapture(["6-7"], [10], reference_bus=14, window_s=1.0)
+    got = []
+    for kind, t, values in order:
+        if kind == "applied":
+            cap.fault_applied(t)
+        elif kind == "cleared":
+            got.append(cap.fault_cleared(t))
+        else:
+            got.append(cap.add_frame(t, values))
+    ys = [g for g in got if g is not None]
+    assert len(ys) == 1, f"{len(ys)} captures"
+    return ys[0]
+
+
+def test_capture_decides_when_the_clearing_signal_comes_after_the_span():
+    """A loaded machine: the plant's CLEARED event reaches the coordinator after the supervisor's
+    frames of y02's span (seen under a 4x slowdown: no decision, '0 so far'). y0 is taken when
+    the signal comes, the same y0 as in order."""
+    frames, applied, cleared = _event_frames()
+    in_order = [*[f for f in frames if f[1] <= 2.0], applied,
+                *[f for f in frames if 2.0 < f[1] <= 2.05], cleared,
+                *[f for f in frames if f[1] > 2.05]]
+    late = [*[f for f in frames if f[1] <= 2.0], applied, *[f for f in frames if f[1] > 2.0],
+            cleared]
+    y_order, y_late = _capture_in(in_order), _capture_in(late)
+    assert np.array_equal(y_order.y0, y_late.y0)
+    assert y_late.span_frames == y_order.span_frames == 6
+    assert y_late.frame_time == y_order.frame_time
+
+
+def test_capture_gives_the_same_y0_in_any_arrival_order():
+    """y0 is a function of the frames' stamps and values only, not of when the signals come
+    among them: the APPLIED signal up to a second late, the CLEARED one anywhere after it (a
+    replayed bag into a lone coordinator reproduces the live y0 exactly). The frames come in
+    stamp order: one reliable writer, the supervisor, emits them so."""
+    frames, applied, cleared = _event_frames()
+    want = _capture_in([*[f for f in frames if f[1] <= 2.0], applied,
+                        *[f for f in frames if 2.0 < f[1] <= 2.05], cleared,
+                        *[f for f in frames if f[1] > 2.05]])
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        order = list(frames)
+        i = next(i for i, f in enumerate(order) if f[1] > 2.0 + rng.uniform(0, 1.0))
+        order.insert(i, applied)
+        j = rng.integers(i + 1, len(order) + 1)
+        order.insert(j, cleared)
+        got = _capture_in(order)
+        assert np.array_equal(got.y0, want.y0), (got.y0, want.y0)
 
 
 def test_roster_leaves_out_silent_and_out_of_service_dcs():

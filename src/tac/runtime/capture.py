@@ -10,7 +10,8 @@ tac.grid.features for y02):
 
 from __future__ import annotations
 
-from collections import deque
+import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,9 @@ from tac.grid.features import FEATURES, FeatureDef, y02_from_reports
 
 STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps are in us, and a
 # wall-time stamp, ~1.8e9 s, carries float64 rounding of ~2e-7 s)
+SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: the APPLIED
+# signal may arrive that much behind the frames stamped after it and still find its window
+MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
 
 
 def channel_freq(bus: int) -> str:
@@ -41,7 +45,12 @@ class CapturedY0:
 
 
 class FeatureCapture:
-    """Feed it frames (time, {channel: value}); ask it for y0 once the fault has cleared."""
+    """Feed it frames (time, {channel: value}) and the protection signal (fault applied,
+    cleared); it gives y0 once, as soon as everything y0 needs has arrived, in whatever order it
+    arrived: a frame late behind the event, or an event late behind the frames (a loaded
+    machine delivers the plant's events and the supervisor's frames on separate topics, and
+    either may be the later). y0 is a function of the frames' stamps and values only, never of
+    their arrival order, so a replayed bag gives the live decision's y0 exactly."""
 
     def __init__(self, tie_lines: list[str], gen_buses: list[int], reference_bus: int,
                  window_s: float = 1.0, f_nominal: float = 60.0,
@@ -51,13 +60,11 @@ class FeatureCapture:
         self.ref_ch = channel_freq(reference_bus)
         self.window_s = window_s
         self.f_nominal, self.features = f_nominal, features
-        self._span: list[np.ndarray] = []  # [f_gen..., f_ref] of the span's frames
-        self._span_seen = 0
-        self._flows: deque[tuple[float, np.ndarray]] = deque()
+        self._times: list[float] = []  # the frames kept, by stamp (bisect: any arrival order)
+        self._rows: list[tuple[np.ndarray, np.ndarray]] = []  # (flows, [f_gen..., f_ref])
         self.t_fault: float | None = None
         self.t_clear: float | None = None
-        self._steady: np.ndarray | None = None
-        self._n_window = 0
+        self._ready = math.inf
         self.result: CapturedY0 | None = None
 
     @property
@@ -71,58 +78,76 @@ class FeatureCapture:
                               f"{' ...' if len(missing) > 6 else ''}")
 
     def fault_applied(self, t: float) -> None:
-        """The steady-state flows: mean over the window before `t`, from the frames stamped
-        there, also those that arrive after the protection signal (the supervisor's frames lag
-        it by its lag time, more on a loaded machine)."""
-        self.t_fault, self.t_clear, self.result = t, None, None
-        self._window_mean()
+        """The fault's instant: y01 is the mean of the flows stamped in the window before it,
+        also of frames that arrive after this signal (the supervisor's frames lag it by its
+        lag time, more on a loaded machine)."""
+        self.t_fault, self.t_clear, self.result, self._ready = t, None, None, math.inf
+        self._trim()
 
-    def _window_mean(self) -> None:
-        t = self.t_fault
-        rows = [v for (tt, v) in self._flows if t - self.window_s <= tt <= t + STAMP_TOL]
-        if not rows:
-            self._steady, self._n_window = None, 0
-        else:
-            self._steady, self._n_window = np.mean(rows, axis=0), len(rows)
-
-    def fault_cleared(self, t: float) -> None:
+    def fault_cleared(self, t: float) -> CapturedY0 | None:
+        """The clearing instant (t0). Returns y0 if the frames of y02's span are already in
+        (the signal came late behind them), else None: :meth:`add_frame` gives it later."""
         self.t_clear = t
         self._ready = self.features.ready_time(t, self.f_nominal)  # the span's last report
-        self._span, self._span_seen = [], 0
+        return self._complete()
 
     def span(self) -> tuple[float, float]:
         """(lo, hi]: the frame times y02 averages (needs the clearing instant)."""
         return self.features.span(self.t_clear, self.f_nominal)
 
     def add_frame(self, t: float, values: dict[str, float]) -> CapturedY0 | None:
-        """Returns the captured y0 once the frames of y02's span have arrived (once)."""
-        pre_fault = self.t_fault is None or (self.result is None and t <= self.t_fault + STAMP_TOL)
-        if pre_fault:
-            flows = np.array([values.get(c, np.nan) for c in self.flow_ch], float)
-            if np.all(np.isfinite(flows)):
-                self._flows.append((t, flows))
-                while self._flows and self._flows[0][0] < t - self.window_s:
-                    self._flows.popleft()
-                if self.t_fault is not None:  # a frame of the window, late: the mean again
-                    self._window_mean()
-            return None
-        if self.t_clear is None or self.result is not None or self._steady is None:
-            return None  # no pre-fault frames: cannot form y01
+        """Returns the captured y0 once everything it needs has arrived (once)."""
+        if self.result is not None:
+            return None  # decided: the next fault starts a new capture (rearm)
+        flows = np.array([values.get(c, np.nan) for c in self.flow_ch], float)
+        f = np.array([values.get(c, np.nan) for c in [*self.gen_ch, self.ref_ch]], float)
+        k = bisect.bisect_right(self._times, t)
+        self._times.insert(k, t)
+        self._rows.insert(k, (flows, f))
+        self._trim()
+        return self._complete() if t >= self._ready - STAMP_TOL else None
+
+    def _trim(self) -> None:
+        """Keep what a capture can still need: from the y01 window of the fault on, or (no fault
+        yet) the last window plus the slack an APPLIED signal may come late by."""
+        if not self._times:
+            return
+        newest = self._times[-1]
+        if self.t_fault is not None:  # (bounded: a clearing never heard must not grow it)
+            keep = max(self.t_fault - self.window_s - STAMP_TOL, newest - MAX_KEPT_S)
+        else:
+            keep = newest - self.window_s - SIGNAL_SLACK_S
+        k = bisect.bisect_left(self._times, keep)
+        if k:
+            del self._times[:k], self._rows[:k]
+
+    def _window(self) -> list[np.ndarray]:
+        """The pre-fault flows of y01's window (frames with every flow)."""
+        lo = bisect.bisect_left(self._times, self.t_fault - self.window_s)
+        hi = bisect.bisect_right(self._times, self.t_fault + STAMP_TOL)
+        return [fl for fl, _ in self._rows[lo:hi] if np.all(np.isfinite(fl))]
+
+    def _span_rows(self) -> list[np.ndarray]:
         lo, hi = self.span()
-        if lo + STAMP_TOL < t <= hi + STAMP_TOL:
-            self._span_seen += 1
-            f = np.array([values.get(c, np.nan) for c in [*self.gen_ch, self.ref_ch]], float)
-            if np.all(np.isfinite(f)):
-                self._span.append(f)
-            else:
-                self._incomplete = [c for c, v in zip(self.gen_ch, f, strict=False)
-                                    if not np.isfinite(v)]
-        if t < self._ready - STAMP_TOL or not self._span:
-            return None  # the span goes on, or none of its frames was complete (no y02)
-        f = np.array(self._span)
+        a = bisect.bisect_right(self._times, lo + STAMP_TOL)
+        b = bisect.bisect_right(self._times, hi + STAMP_TOL)
+        return [f for _, f in self._rows[a:b]]
+
+    def _complete(self) -> CapturedY0 | None:
+        """y0, if the fault, its clearing, a window frame and the span (a frame at or after its
+        last report: the supervisor emits in stamp order) are all in; else None."""
+        if (self.result is not None or self.t_fault is None or self.t_clear is None
+                or not self._times or self._times[-1] < self._ready - STAMP_TOL):
+            return None
+        window = self._window()
+        span = [f for f in self._span_rows() if np.all(np.isfinite(f))]
+        if not window or not span:
+            return None  # no y01, or none of the span's frames was complete (no y02)
+        f = np.array(span)
         dw = y02_from_reports(f[:, :-1], f[:, -1])
-        self.result = CapturedY0(np.concatenate([self._steady, dw]), self.t_fault, self.t_clear,
-                                 t, self._n_window, len(self._span))
+        t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
+        self.result = CapturedY0(np.concatenate([np.mean(window, axis=0), dw]), self.t_fault,
+                                 self.t_clear, t_last, len(window), len(span))
         return self.result
 
     def why_no_y0(self) -> str:
@@ -131,20 +156,25 @@ class FeatureCapture:
             return "no fault applied (the protection signal was not heard)"
         if self.t_clear is None:
             return "the fault has not been cleared (no clearing event heard)"
-        if self._steady is None:
+        if not self._window():
             return (f"no pre-fault frame with every tie-line flow in the {self.window_s:g} s "
                     f"window before t={self.t_fault:.3f}s")
         lo, hi = self.span()
-        missing = getattr(self, "_incomplete", None)
-        if missing and not self._span:
+        rows = self._span_rows()
+        complete = [f for f in rows if np.all(np.isfinite(f))]
+        if rows and not complete and self._times[-1] >= self._ready - STAMP_TOL:
+            missing = sorted({c for f in rows for c, v in zip(self.gen_ch, f, strict=False)
+                              if not np.isfinite(v)})
             return (f"no complete frame in y02's span ({lo:.3f}, {hi:.3f}] s after clearing at "
                     f"{self.t_clear:.3f} s: missing {missing[:6]}")
+        newest = f"; newest frame t={self._times[-1]:.3f}s" if self._times else "; no frame yet"
         return (f"the frames of y02's span ({lo:.3f}, {hi:.3f}] s after clearing at "
-                f"{self.t_clear:.3f} s have not all arrived ({self._span_seen} so far)")
+                f"{self.t_clear:.3f} s have not all arrived ({len(rows)} so far{newest})")
 
     def rearm(self) -> None:
         """Back to steady state after an event (next fault starts a new capture)."""
         self.t_fault = self.t_clear = None
         self.result = None
-        self._span, self._span_seen = [], 0
-        self._flows.clear()
+        self._ready = math.inf
+        self._times.clear()
+        self._rows.clear()
