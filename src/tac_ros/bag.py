@@ -70,6 +70,8 @@ def _qos_for(topic: str):
 CHUNK_BYTES = 1 << 20
 #: ... and the recorder closes and flushes the pending chunk this often (wall/steady seconds).
 FLUSH_PERIOD_S = 1.0
+#: a lossless player waits at most this long (wall s) for the readers' acks of one message
+ACK_TIMEOUT_S = 5.0
 
 
 def flush_chunk(writer: Writer) -> None:
@@ -122,6 +124,20 @@ class BagRecorder:
             self.subs.append(self.node.create_subscription(
                 cls, name, lambda data, n=name: self._write(n, data), _qos_for(name), raw=True))
 
+    def wait_matched(self, topics_needed: list[str], timeout: float) -> bool:
+        """Block (no spinning: DDS matches in its own threads) until the recorder subscribes to
+        each of ``topics_needed`` and hears a publisher on it, so that nothing published after
+        this is missed however slow the machine; False after ``timeout`` wall seconds."""
+        end = time.monotonic() + timeout
+        while True:
+            self.discover()
+            subs = {s.topic_name: s for s in self.subs}
+            if all(t in subs and subs[t].get_publisher_count() > 0 for t in topics_needed):
+                return True
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.02)
+
     def _write(self, topic: str, data: bytes) -> None:
         self.writer.write(self.conns[topic], self.node.get_clock().now().nanoseconds, data)
         self.count += 1
@@ -165,12 +181,17 @@ def decode(msg: BagMessage, store=None):
 
 
 class BagPlayer:
-    """Republish `messages` from `node` with their original spacing divided by `rate`."""
+    """Republish `messages` from `node` with their original spacing divided by `rate`.
 
-    def __init__(self, node: Node, messages: list[BagMessage], rate: float = 1.0) -> None:
+    ``lossless``: after each message, wait until every reliable reader has it (its ack) and
+    turn the caller's executor once, so no reader's queue (depth 50) can overflow however slow
+    the machine: playback then takes as long as the readers need, not less than the spacing."""
+
+    def __init__(self, node: Node, messages: list[BagMessage], rate: float = 1.0,
+                 lossless: bool = False) -> None:
         if rate <= 0:
             raise ValueError(f"rate must be > 0, got {rate}")
-        self.node, self.messages, self.rate = node, messages, rate
+        self.node, self.messages, self.rate, self.lossless = node, messages, rate, lossless
         self.pubs = {}
         for m in messages:
             if m.topic not in self.pubs:
@@ -189,12 +210,18 @@ class BagPlayer:
         """Publish everything; `spin(seconds)` keeps the caller's executor turning while waiting."""
         if not self.messages:
             return 0
+        if self.lossless:
+            from rclpy.duration import Duration  # (this module loads without rclpy: reindex)
         t0_bag, t0_wall = self.messages[0].t_ns, time.monotonic()
         for m in self.messages:
             due = t0_wall + (m.t_ns - t0_bag) * 1e-9 / self.rate
             while (left := due - time.monotonic()) > 0:
                 spin(min(left, 0.01))
-            self.pubs[m.topic].publish(m.data)
+            pub = self.pubs[m.topic]
+            pub.publish(m.data)
+            if self.lossless:
+                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                spin(0.0)
         spin(0.05)
         return len(self.messages)
 

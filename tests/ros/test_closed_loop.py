@@ -80,6 +80,10 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
                                               parameter_overrides=[Parameter("use_sim_time",
                                                                              value=True)]))
         rec = BagRecorder(rec_node, tmp_path / "bag", discover_period_s=0.1)
+        wanted = ["/clock", "/grid/events", "/supervisor/frames"]
+        # matched before the plant's first step (nothing is spun yet): it misses no frame of the
+        # y01 window, however slow the machine (seen: a replay off by 2.7 % in ta_chosen)
+        assert rec.wait_matched(wanted, 60.0), [s.topic_name for s in rec.subs]
         _run(live, nodes)
         live.spin_for(0.5)
         rec.close()
@@ -94,7 +98,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
             Parameter("signing_key", value=str(tac_keys.private))]))
         wanted = ("/clock", "/grid/events", "/supervisor/frames", "/ibr/")
         msgs = [m for m in read_bag(tmp_path / "bag") if m.topic.startswith(wanted)]
-        player = BagPlayer(replay.node("player"), msgs, rate=4.0)
+        player = BagPlayer(replay.node("player"), msgs, rate=4.0, lossless=True)
         player.wait_for_subscribers(["/supervisor/frames", "/grid/events"], 10.0, replay.spin_for)
         replay.spin_for(0.5)
         player.play(lambda s: replay.executor.spin_once(timeout_sec=s))
