@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from tac_ros.workspace import ros_env
 
 TAIL = 20  #: lines of a failed node's output repeated in its exit report
+PLANT, READY_LINE = "grid_sim", "graph ready:"  #: the plant logs this once every peer is up
 CLEAN = (0, -signal.SIGINT)  #: exit codes that are a clean stop
 _print_lock = threading.Lock()
 
@@ -106,8 +107,9 @@ def _die_with_parent() -> None:
 class _Run:
     """One start of a node: its process, and the last lines of its output (a reader thread)."""
 
-    def __init__(self, node: NodeProcess, argv: list[str], env: dict[str, str], echo: bool):
-        self.node, self.reported = node, False
+    def __init__(self, node: NodeProcess, argv: list[str], env: dict[str, str], echo: bool,
+                 on_line=None):
+        self.node, self.reported, self.on_line = node, False, on_line
         self.tail: deque[str] = deque(maxlen=TAIL)
         self.popen = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True, errors="replace",
@@ -121,6 +123,8 @@ class _Run:
             self.tail.append(line)
             if echo:
                 say(f"[{self.node.label}] {line}")
+            if self.on_line is not None:
+                self.on_line(self, line)
 
 
 class ProcessGroup:
@@ -132,6 +136,8 @@ class ProcessGroup:
         self.runs: list[_Run] = []
         self.failures: list[tuple[str, int]] = []  #: (node, code) of exits that were not clean
         self._respawn_at: dict[int, float] = {}
+        self._t0 = time.monotonic()
+        self.ready_s: float | None = None  #: s from the launch to the plant's "graph ready"
 
     @property
     def procs(self) -> list[subprocess.Popen]:
@@ -143,11 +149,20 @@ class ProcessGroup:
 
     def _start(self, i: int) -> _Run:
         n = self.nodes[i]
-        run = _Run(n, [self._exe[i], *n.args()], self.env, echo=not self.quiet)
+        run = _Run(n, [self._exe[i], *n.args()], self.env, echo=not self.quiet,
+                   on_line=self._on_line)
         self._log(f"{n.label} started (pid {run.popen.pid})")
         return run
 
+    def _on_line(self, run: _Run, line: str) -> None:
+        """(reader threads) The plant's "graph ready" line: how long the graph took to come up
+        from the launch, said once as ``graph ready in N s``."""
+        if self.ready_s is None and run.node.executable == PLANT and READY_LINE in line:
+            self.ready_s = time.monotonic() - self._t0
+            self._log(f"graph ready in {self.ready_s:.1f} s")
+
     def __enter__(self) -> ProcessGroup:
+        self._t0 = time.monotonic()
         self._exe = [resolve(n, self.env) for n in self.nodes]  # all, before starting any
         self.runs = [self._start(i) for i in range(len(self.nodes))]
         return self
