@@ -58,6 +58,9 @@ fi
 
 # -- ANDES generated code (venv-local, see src/tac/grid/andes_codegen.py; a no-op when current) -
 "$VENV/bin/python" -m tac.grid.andes_codegen || die "ANDES code generation failed (see above)"
+# the shipped cases' networks, parsed once (tac.grid.case.read_network): each node reads them at start
+"$VENV/bin/python" -c 'from tac.grid import load_case
+for c in ("kundur", "wecc179"): load_case(c)' || die "the shipped cases do not load (see above)"
 
 # -- env.sh ------------------------------------------------------------------------------------
 cat > env.sh <<EOS

@@ -171,12 +171,17 @@ def config_dir() -> Path:
 
 
 def andes_case_path(name: str) -> Path:
+    """An ANDES case file: an absolute path, or one relative to ANDES's stock ``cases`` folder
+    (found without importing ANDES, 0.4 s: every node of a graph resolves it at start)."""
     p = Path(name)
     if p.is_absolute():
         return p
-    import andes
+    from importlib.util import find_spec
 
-    return Path(andes.get_case(name))
+    spec = find_spec("andes")
+    if spec is None or not spec.submodule_search_locations:
+        raise ConfigError(f"andes_case {name!r}: the andes package is not installed")
+    return Path(spec.submodule_search_locations[0]) / "cases" / name
 
 
 class Case:
@@ -347,17 +352,48 @@ class Case:
 
 
 def read_network(andes_case: str) -> dict:
-    """Bus ids, generator buses and line end pairs of an ANDES case (parsed, not set up)."""
+    """Bus ids, generator buses and line end pairs of an ANDES case (parsed, not set up).
+
+    Parsing takes ANDES (2.5 s on WECC-179, its import included) and every node of a graph
+    needs the network at start, so the result is kept beside ANDES's generated code, keyed by
+    the case file's bytes and the ANDES version (:func:`_network_cache`): a graph's ten
+    processes then start without parsing it ten times."""
     from tac.grid import andes_codegen
 
     path = andes_case_path(andes_case)
     if not path.is_file():
         raise ConfigError(f"andes_case: {andes_case!r} not found ({path})")
+    cache = _network_cache(path)
+    try:
+        net = json.loads(cache.read_text())
+        if set(net) == {"buses", "gen_buses", "line_pairs"}:
+            net["line_pairs"] = [tuple(p) for p in net["line_pairs"]]
+            return net
+    except (OSError, ValueError):
+        pass  # not there yet, or unreadable: parsed again, and written anew
     ss = andes_codegen.load(path, setup=False)
     buses = [int(b) for b in ss.Bus.idx.v]
     gens = sorted({int(b) for b in ss.GENROU.bus.v}) if ss.GENROU.n else []
     lines = [(int(a), int(b)) for a, b in zip(ss.Line.bus1.v, ss.Line.bus2.v, strict=True)]
-    return {"buses": buses, "gen_buses": gens, "line_pairs": lines}
+    net = {"buses": buses, "gen_buses": gens, "line_pairs": lines}
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(net))
+        tmp.replace(cache)  # atomic: a node starting beside this one reads all or nothing
+    except OSError:
+        pass  # a read-only venv: parsed each time, as before
+    return net
+
+
+def _network_cache(path: Path) -> Path:
+    """Where :func:`read_network` keeps the network of the ANDES case file ``path``."""
+    from importlib.metadata import version
+
+    from tac.grid.andes_codegen import code_dir
+
+    key = hashlib.sha256(path.read_bytes() + f"andes={version('andes')}".encode()).hexdigest()
+    return code_dir().parent / "networks" / f"{path.stem}-{key[:16]}.json"
 
 
 def resolve_case_path(path_or_name: str | Path) -> Path:
