@@ -1,23 +1,53 @@
 """The `tac` command.
 
-Subcommands are contributed by modules named ``commands`` in the subpackages of ``tac`` and
-``tac_ros`` (for instance ``tac.data.commands``). Each such module defines
-``register(cli: CommandLine) -> None`` and adds its commands with :meth:`CommandLine.command`,
-so a feature brings its command with it and this file never needs editing.
+Each top-level word (``tac train``, ``tac bench ...``) belongs to the modules that
+:data:`COMMANDS` names. Each such module defines ``register(cli: CommandLine) -> None`` and adds
+its commands with :meth:`CommandLine.command`, next to the code they run.
+
+:data:`COMMANDS` is the one place where the CLI stays light: ``tac WORD ...`` imports only
+WORD's modules, so torch, scipy, ANDES or rclpy come only with a command that needs them, and
+``tac --help`` imports none of them (``tac bench startup`` times it;
+tests/unit/test_cli_startup.py checks the table against what the modules register).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
-import pkgutil
 import sys
 from collections.abc import Callable, Sequence
 
 from tac.errors import TacError
 
-COMMAND_PACKAGES = ("tac", "tac_ros")
+#: word -> (the line ``tac --help`` shows, the modules that register the word's commands)
+COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "bag": ("record, play and reindex bags", ("tac_ros.bag_cli",)),
+    "bench": ("benchmarks that print figures", (
+        "tac.coordinate.commands", "tac.data.commands", "tac.repair.commands",
+        "tac.runtime.commands", "tac_ros.bench_graph", "tac_ros.bench_startup",
+        "tac_ros.view.bench")),
+    "data": ("make and inspect data sets (Algorithm 1)", ("tac.data.commands",)),
+    "demo": ("the main job: the graph in closed loop on one fault", ("tac_ros.demo",)),
+    "design": ("design the damping controllers", ("tac.design.commands",)),
+    "evaluate": ("evaluate a TA model on held-out events", ("tac.learn.commands",)),
+    "experiment": ("scripted experiments: paper, delay, faults", (
+        "tac.experiments.paper_commands", "tac_ros.experiment_delay",
+        "tac_ros.experiment_faults")),
+    "fault": ("inject a fault into a running plant", ("tac_ros.fault_cli",)),
+    "grid": ("check a case's grid", ("tac.grid.commands",)),
+    "keys": ("signing keys of the graph", ("tac.runtime.commands",)),
+    "launch": ("start a graph of TAC nodes", ("tac_ros.launch_cli",)),
+    "mbc": ("the model-based baseline", ("tac.mbc.commands",)),
+    "nodes": ("list the packages and their executables", ("tac_ros.commands",)),
+    "param": ("get and set a running node's parameters", ("tac_ros.param_cli",)),
+    "report": ("reports on the plant", ("tac.grid.commands",)),
+    "run": ("run a package's executable, as `ros2 run` does", ("tac_ros.commands",)),
+    "topic": ("list, echo and time topics", ("tac_ros.topic_cli",)),
+    "train": ("train a Total-Action model (CV over a grid)", ("tac.learn.commands",)),
+    "validate": ("validate the engines and the features", (
+        "tac.experiments.features", "tac.grid.commands")),
+    "view": ("live view of the running graph (Foxglove)", ("tac_ros.view.cli",)),
+}
 
 
 class CommandLine:
@@ -30,17 +60,22 @@ class CommandLine:
         )
         self._top = self.parser.add_subparsers(dest="command", metavar="COMMAND")
         self._groups: dict[str, argparse._SubParsersAction] = {}
+        self.registered: set[str] = set()  #: the top-level words registered so far
 
     def command(
         self, *path: str, help: str, func: Callable[[argparse.Namespace], int | None]
     ) -> argparse.ArgumentParser:
         """Add ``tac <path...>`` (one or two words) running ``func(args)``; returns its parser."""
+        if path and path[0] not in COMMANDS:
+            raise ValueError(f"command word {path[0]!r} is not in tac.cli.COMMANDS")
+        self.registered.add(path[0])
+        summary = COMMANDS[path[0]][0]
         if len(path) == 1:
-            parser = self._top.add_parser(path[0], help=help, description=help)
+            parser = self._top.add_parser(path[0], help=summary, description=help)
         elif len(path) == 2:
             group, name = path
             if group not in self._groups:
-                gp = self._top.add_parser(group, help=f"{group} commands")
+                gp = self._top.add_parser(group, help=summary, description=summary)
                 self._groups[group] = gp.add_subparsers(dest="subcommand", metavar="SUBCOMMAND")
                 gp.set_defaults(func=lambda a, gp=gp: gp.print_help() or 2)
             parser = self._groups[group].add_parser(name, help=help, description=help)
@@ -49,28 +84,34 @@ class CommandLine:
         parser.set_defaults(func=func)
         return parser
 
-
-def _command_modules() -> list[str]:
-    names = []
-    for pkg_name in COMMAND_PACKAGES:
-        pkg = importlib.import_module(pkg_name)
-        if importlib.util.find_spec(f"{pkg_name}.commands"):
-            names.append(f"{pkg_name}.commands")
-        for info in pkgutil.iter_modules(pkg.__path__):
-            if info.ispkg and importlib.util.find_spec(f"{pkg_name}.{info.name}.commands"):
-                names.append(f"{pkg_name}.{info.name}.commands")
-    return sorted(names)
+    def list_only(self, word: str, summary: str) -> None:
+        """Show ``word`` in ``tac --help`` without registering its commands (not asked for)."""
+        self._top.add_parser(word, help=summary, add_help=False)
 
 
-def build() -> CommandLine:
+def _word(argv: Sequence[str]) -> str | None:
+    """The top-level word of ``argv`` (there are no options before it but ``-h``)."""
+    return argv[0] if argv and not argv[0].startswith("-") else None
+
+
+def build(words: Sequence[str] | None = None) -> CommandLine:
+    """The parser with the commands of ``words`` (default: all) registered and the other words
+    listed, so ``tac --help`` shows them all."""
     cli = CommandLine()
-    for name in _command_modules():
+    chosen = COMMANDS if words is None else [w for w in words if w in COMMANDS]
+    modules = sorted({m for w in chosen for m in COMMANDS[w][1]})
+    for name in modules:
         importlib.import_module(name).register(cli)
+    for word, (summary, _) in COMMANDS.items():
+        if word not in cli.registered:
+            cli.list_only(word, summary)
     return cli
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    cli = build()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    word = _word(argv)
+    cli = build([word] if word else [])
     args, extra = cli.parser.parse_known_args(argv)
     if not getattr(args, "func", None):
         cli.parser.print_help()

@@ -49,32 +49,3 @@ def register(cli) -> None:
     p = cli.command("nodes", help="List packages and their executables (ament index).",
                     func=_nodes)
     p.add_argument("--prefix", default="tac_", help="package-name prefix (default: tac_)")
-    _register_demo(cli)
-
-
-def _register_demo(cli) -> None:
-    from tac_ros import (
-        bag_cli,
-        bench_graph,
-        demo,
-        experiment_delay,
-        experiment_faults,
-        fault_cli,
-        launch_cli,
-        param_cli,
-        topic_cli,
-    )
-    from tac_ros.view import bench as view_bench
-    from tac_ros.view import cli as view_cli
-
-    bench_graph.register(cli)
-    experiment_delay.register(cli)
-    experiment_faults.register(cli)
-    demo.register(cli)
-    bag_cli.register(cli)
-    launch_cli.register(cli)
-    fault_cli.register(cli)
-    param_cli.register(cli)
-    topic_cli.register(cli)
-    view_cli.register(cli)
-    view_bench.register(cli)
