@@ -90,10 +90,6 @@ class Latency(BaseModel):
             return max(self.mean, self.min)
         return self.offset + self.mean
 
-    @property
-    def is_zero(self) -> bool:
-        return self.loss == 0.0 and self.kind == "fixed" and self.value == 0.0
-
     # -- sampling --------------------------------------------------------------------------
     def sample(self, rng: np.random.Generator, size: int | None = None) -> float | np.ndarray:
         """Latency draw(s) in seconds; lost items are ``inf``."""

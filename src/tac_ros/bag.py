@@ -27,7 +27,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tac.errors import ArtifactError
-from tac_ros import topics
+from tac.runtime import topics
 from tac_ros.workspace import install_prefix
 
 if TYPE_CHECKING:

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from tac.errors import ArtifactError
+from tac.runtime.run_result import RunResult
 from tac_ros.launch import NodeProcess, ProcessGroup
 from tac_ros.workspace import repo_root, ros_env
 
@@ -59,10 +60,10 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     from tac.grid import load_case
     from tac.grid.features import FEATURES
     from tac.learn import load_model
-    from tac.runtime import parse_feature_names
+    from tac.runtime import parse_feature_names, topics
     from tac.runtime.auth import ephemeral_keypair
     from tac_msgs.msg import DcStatus, FaultEvent, PmuFrame
-    from tac_ros import qos, topics
+    from tac_ros import qos
 
     root = repo_root()
     case = load_case(case_name)
@@ -173,14 +174,14 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
     plant) and the PMU rate received, here and at the supervisor. ``intake``: the supervisor's
     (``batch``: one PmuBatch per step, this probe reads it too; ``per_pmu``: one topic per
     PMU, this probe counts each without deserialising)."""
-    import json
     import tempfile
 
     import rclpy
     from rosgraph_msgs.msg import Clock
 
+    from tac.runtime import pmu_batch, topics
     from tac_msgs.msg import PmuBatch, PmuSample
-    from tac_ros import pmu_batch, qos, topics
+    from tac_ros import qos
     from tac_ros.convert import to_seconds
     from tac_ros.graph import load_graph, processes
     from tac_ros.node import make_executor
@@ -239,12 +240,12 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
     if why:
         raise ArtifactError(f"bench graph: the graph did not reach its horizon: {why}"
                             + (f"\n{failures}" if failures else ""))
-    res = json.loads(out.with_suffix(".json").read_text())
+    res = RunResult.read(out)
     run = [(w, t) for w, t in ticks if t > 0]
     (w0, s0), (w1, s1) = run[0], run[-1]
     n_pmus = len(counts)  # a PMU topic never received counts at 0 fps
     rates = np.array(list(counts.values()), float) / max(s1 - s0, 1e-9)
-    return {"rtf_clock": (s1 - s0) / (w1 - w0), "rtf_plant": res["real_time_factor"],
+    return {"rtf_clock": (s1 - s0) / (w1 - w0), "rtf_plant": res.real_time_factor,
             "sim_s": s1 - s0, "wall_s": w1 - w0, "pmus": n_pmus,
             "fps_min": float(rates.min()) if n_pmus else 0.0,
             "fps_mean": float(rates.mean()) if n_pmus else 0.0, "nodes": len(spec.nodes),

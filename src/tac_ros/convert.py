@@ -24,3 +24,10 @@ def to_stamp(t: float) -> Time:
 def now_s(node) -> float:
     """The node's clock (sim time when use_sim_time) in seconds."""
     return node.get_clock().now().nanoseconds * 1e-9
+
+
+def stamp_of_ns(ns: int) -> Time:
+    """The Time of ``ns`` nanoseconds (a record's ``stamp_ns``)."""
+    if ns < 0:
+        raise ValueError(f"cannot stamp time {ns} ns")
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)

@@ -10,14 +10,15 @@ Markdown report beside the bag.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tac.errors import ArtifactError, TacError
+from tac.runtime.run_result import RunResult
 from tac_ros.graph import load_graph, processes
 from tac_ros.launch import ProcessGroup
 from tac_ros.workspace import repo_root, ros_env
@@ -90,6 +91,17 @@ def with_view(spec, port: int):
     return spec.model_copy(update={"nodes": [*spec.nodes, node]})
 
 
+@dataclass
+class ClosedLoopRun:
+    """A closed-loop run of the graph: the plant's record, the last decision in the bag."""
+
+    result: RunResult
+    decision: object  #: the recorded CoordinationDecision (None: none recorded)
+    messages: int  #: messages recorded
+    wall_s: float
+    bag: Path
+
+
 def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon: float,
                     rtf: float, timeout: float, verbose: bool = False, extra=None) -> dict:
     """One closed-loop run of the graph (separate processes, sim time) with a bag; returns the
@@ -116,12 +128,10 @@ def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon:
                                   else []), "rerun with --verbose to see every node's log"]))
     if failures:  # the plant finished without them (e.g. an agent died): say so
         print(f"warning: not every node ran to the end:\n{failures}")
-    summary = json.loads(result.with_suffix(".json").read_text())
-    if summary.get("failed"):
-        raise TacError(f"simulation failed: {summary['failed']}")
-    trace = np.load(result.with_suffix(".npz"))
-    return {"summary": summary, "decision": last_decision(out / "bag"), "messages": n,
-            "wall_s": wall, "t": trace["t"], "E": trace["E"], "bag": out / "bag"}
+    res = RunResult.read(result, with_trace=True)
+    if res.failed:
+        raise TacError(f"simulation failed: {res.failed}")
+    return ClosedLoopRun(res, last_decision(out / "bag"), n, wall, out / "bag")
 
 
 def last_decision(bag: Path):
@@ -162,12 +172,12 @@ def run(args: argparse.Namespace) -> int:
     r = run_closed_loop(spec, graph, case, out, fault_bus, args.horizon, args.real_time_factor,
                         args.timeout, args.verbose,
                         extra={"coordinator": {"model": str(model_dir.resolve())}})
-    summary, decision, wall, n = r["summary"], r["decision"], r["wall_s"], r["messages"]
+    res, decision, wall, n = r.result, r.decision, r.wall_s, r.messages
     if decision is None:
         raise TacError("no coordination decision was recorded (rerun with --verbose)")
     chosen = np.array(decision.q, np.uint8)
-    applied = [t for t, _, _ in summary["q_log"]]
-    t_clear = next(t for _, kind, _, t in summary["events"] if kind == 1)
+    applied = [c.t for c in res.q_log]
+    t_clear = res.clearings()[0]
     t_switch = min(applied) if applied else t_clear + 0.5
     print(f"recorded {n} messages in {wall:.1f}s wall; decision {decision.decision_id}: "
           f"q={chosen.tolist()} for {list(decision.dc_ids)} "
@@ -176,14 +186,14 @@ def run(args: argparse.Namespace) -> int:
     fault = Fault(fault_bus, case.spec.t_fault, case.spec.t_clear)
     schemes = counterfactuals(case, None, fault, chosen, t_switch, args.horizon, best=args.best,
                               engine=plant_engine(spec))
-    S_loop = float(summary["S"])
+    S_loop = res.S
     S_none = schemes[0].S
     rows = [("DIC closed loop (this run)", chosen, S_loop)] + [(s.name, s.q, s.S) for s in schemes]
     print(f"{'scheme':30s} {'q':>22s} {'Total Action':>13s} {'vs no DC':>9s}")
     for name, q, S in rows:
         print(f"{name:30s} {str(q.tolist()):>22s} {S:13.5g} {100 * (1 - S / S_none):8.1f}%")
-    png = plot_energy(out / "energy.png", r["t"], r["E"], schemes,
-                      t0=summary["t0"], title=f"{case.case_id}: fault at bus {fault_bus}")
+    png = plot_energy(out / "energy.png", res.t, res.E, schemes,
+                      t0=res.t0, title=f"{case.case_id}: fault at bus {fault_bus}")
     write_report(out / "README.md", case, fault, decision, rows, png, out / "bag", wall)
     fixed = next(s for s in schemes if s.name == "fixed set")
     print(f"wrote {out / 'README.md'}, {png.name} and the bag {out / 'bag'}")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from tac_ros import qos, topics
+from tac.runtime import topics
+from tac_ros import qos
 
 
 class Diagnostics:
@@ -61,10 +62,15 @@ class Diagnostics:
         why = clock_mismatch(stamp_s, now_s)
         if why is None:
             return True
+        self.clock_mismatch(topic, why)
+        return False
+
+    def clock_mismatch(self, topic: str, why: str) -> None:
+        """A message on another time base was dropped: counted, ERROR in the log once per
+        topic and on /diagnostics each time."""
         self.dropped += 1
         if topic not in self._clock_reported:
             self._clock_reported.add(topic)
             self.node.get_logger().error(f"{topic}: {why}")
         self.publish(DiagnosticStatus.ERROR, f"{topic}: {why}",
                      {"topic": topic, "dropped_total": self.dropped})
-        return False

@@ -83,15 +83,14 @@ def run(args: argparse.Namespace) -> int:
             r = run_closed_loop(spec, graph, case, out / "runs" / f"{_slug(d.name)}-{rep}",
                                 fault_bus, exp.horizon_s, exp.real_time_factor, exp.timeout_s,
                                 extra=extra)
-            dec = r["decision"]
-            q_log = r["summary"]["q_log"]
-            rows.append({"delay": d.name, "rep": rep, "S": r["summary"]["S"],
+            dec, res = r.decision, r.result
+            q_log = [(c.t, c.dc_id, c.q) for c in res.q_log]
+            rows.append({"delay": d.name, "rep": rep, "S": res.S,
                          "q": [int(v) for v in dec.q] if dec else None,
                          "decided_for": _decided_for(dec),
                          "applied_at": min((t for t, _, _ in q_log), default=None),
-                         "q_log": q_log, "wall_s": r["wall_s"],
-                         "lockstep": r["summary"].get("lockstep")})
-            traces.setdefault(d.name, (r["t"], r["E"], r["summary"]["t0"]))
+                         "q_log": q_log, "wall_s": r.wall_s, "lockstep": res.lockstep})
+            traces.setdefault(d.name, (res.t, res.E, res.t0))
             print(f"    S={rows[-1]['S']:.5g} q={rows[-1]['q']} decided for tau="
                   f"{rows[-1]['decided_for']} applied at "
                   f"{rows[-1]['applied_at']}", flush=True)

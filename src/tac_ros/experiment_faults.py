@@ -158,7 +158,7 @@ def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon:
         out.update({
             "S": float(res["S"]), "q": [int(v) for v in d.q] if d is not None else None,
             "excluded": list(d.excluded_dc_ids) if d is not None else [],
-            "q_log": res["q_log"], "samples_sent": int(plant._n_samples),
+            "q_log": res["q_log"], "samples_sent": int(plant.app.n_samples),
             "samples_received": int(received), "killed_at": killed_at, "back_at": back_at,
             "t_excluded": t_excluded, "lockstep_dropped": sorted(dropped),
             "wall_s": time.monotonic() - wall0})

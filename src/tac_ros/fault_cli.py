@@ -16,8 +16,8 @@ def inject(bus: int, duration_s: float = 0.0, at_time_s: float = 0.0, impedance_
     from rclpy.executors import SingleThreadedExecutor
 
     from tac.errors import TacError
+    from tac.runtime import topics
     from tac_msgs.srv import InjectFault
-    from tac_ros import topics
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)

@@ -36,10 +36,10 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from tac.config import parse_config, read_yaml
 from tac.errors import ConfigError
-from tac_ros import topics
+from tac.runtime import topics
+from tac.runtime.topics import join
 from tac_ros.launch import NodeProcess
 from tac_ros.params import PARAMS_BY_EXECUTABLE, load_params_file, params_file_values, validate
-from tac_ros.topics import join
 from tac_ros.workspace import repo_root
 
 PLANT_EXECUTABLES = {"grid_sim"}  #: required unless the graph says otherwise

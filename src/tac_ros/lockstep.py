@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from tac.runtime import topics
 from tac.runtime.lockstep import (
     COORDINATOR,
     RETRANSMIT_S,
@@ -35,7 +36,7 @@ from tac.runtime.lockstep import (
     role_dc,
 )
 from tac_msgs.msg import LockstepAck, LockstepTick
-from tac_ros import qos, topics
+from tac_ros import qos
 from tac_ros.convert import to_stamp
 
 _CODE = {SUPERVISOR: LockstepAck.ROLE_SUPERVISOR, COORDINATOR: LockstepAck.ROLE_COORDINATOR}

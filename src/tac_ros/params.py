@@ -4,6 +4,7 @@ ros__parameters instances of it, validated by the same model."""
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -227,3 +228,29 @@ def load_params_file(path: str | Path, model: type[NodeParams], node: str | None
     if not values and not any(_key_pattern(str(k)).match(node) for k in doc):
         raise ConfigError(f"{path}: no section for node {node}")
     return validate(model, values, f"{path} ({node})")
+
+
+#: node -> its parameter model, in the graph's order (docs/DESIGN.md "Node parameters")
+NODE_PARAMS: dict[str, type[NodeParams]] = {
+    "grid_sim": GridSimParams, "supervisor": SupervisorParams, "coordinator": CoordinatorParams,
+    "ibr_agent": IbrAgentParams, "view": ViewParams}
+
+
+def markdown_tables() -> str:
+    """The parameter tables of docs/DESIGN.md, from the models (``python -m tac_ros.params``
+    prints them; tests/unit/test_design_doc.py checks the document holds exactly these)."""
+    out = []
+    for node, model in NODE_PARAMS.items():
+        out += [f"**{node}**", "", "| parameter | default | set while running | meaning |",
+                "|---|---|---|---|"]
+        for name, f in model.model_fields.items():
+            default = json.dumps(f.default)
+            tunable = "yes" if (f.json_schema_extra or {}).get("tunable") else ""
+            text = (f.description or "").replace("|", "\\|")
+            out.append(f"| `{name}` | `{default}` | {tunable} | {text} |")
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_tables(), end="")

@@ -1,9 +1,6 @@
-"""Authenticated commands in the nodes: the messages' side of tac.runtime.auth (the policy).
-
-The coordinator signs each SwitchCommand and CoordinationDecision (:func:`sign_command`,
-:func:`sign_decision`); each agent checks a command with :func:`check_command` before it queues
-it. :func:`signer_for` / :func:`verifier_for` load the key a node's parameters name, or say
-that the node runs insecure (WARN: once in the log, and on /diagnostics every few seconds);
+"""Authenticated commands in the nodes (the policy is tac.runtime.auth; the coordinator signs
+in tac.coordinate.app, each agent checks in tac.runtime.agent). :func:`signer_for` /
+:func:`verifier_for` load the key a node's parameters name, or say that the node runs insecure (WARN: once in the log, and on /diagnostics every few seconds);
 without a key and without ``insecure`` the node refuses to start.
 """
 
@@ -12,7 +9,8 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from tac.errors import ConfigError
-from tac.runtime.auth import CommandVerifier, Signer, load_public_key, load_signer, stamp_ns
+from tac.runtime.auth import CommandVerifier, Signer, load_public_key, load_signer
+from tac.runtime.clock import stamp_ns
 
 
 def _no_key(node, param: str) -> ConfigError:
@@ -73,27 +71,20 @@ def verifier_for(node, diag, path: str, insecure: bool, window_s: float
 
 
 def sign_command(signer: Signer | None, msg) -> None:
-    """Fill a SwitchCommand's key_id and signature (header.stamp set first)."""
+    """Fill a SwitchCommand message's key_id and signature (header.stamp set first): a command
+    sent by hand or by a test as the coordinator would (the coordinator itself signs its
+    records, tac.coordinate.app)."""
     if signer is None:
         return
-    s = msg.header.stamp
     msg.key_id = signer.key_id
     msg.signature = signer.sign_command(msg.decision_id, msg.dc_id, msg.q,
-                                        stamp_ns(s.sec, s.nanosec))
+                                        stamp_ns(msg.header.stamp))
 
 
 def sign_decision(signer: Signer | None, msg) -> None:
-    """Fill a CoordinationDecision's key_id and signature (header.stamp set first)."""
+    """Fill a CoordinationDecision message's key_id and signature (header.stamp set first)."""
     if signer is None:
         return
-    s = msg.header.stamp
     msg.key_id = signer.key_id
     msg.signature = signer.sign_decision(msg.decision_id, msg.event_id, list(msg.dc_ids),
-                                         list(msg.q), stamp_ns(s.sec, s.nanosec))
-
-
-def check_command(core, msg, now_ns: int) -> str | None:
-    """Why an agent (its tac.runtime.AgentCore) refuses a SwitchCommand, or None (accepted)."""
-    s = msg.header.stamp
-    return core.authenticate(msg.dc_id, msg.decision_id, msg.q, stamp_ns(s.sec, s.nanosec),
-                             msg.key_id, bytes(msg.signature), now_ns)
+                                         list(msg.q), stamp_ns(msg.header.stamp))

@@ -179,8 +179,8 @@ def inject_fault(harness: RosHarness, bus: int, at: float = 0.0, namespace: str 
     ``at``; 0: the next step) from a probe node of the harness; the InjectFault response.
 
     Raises TimeoutError when no plant offers the service, or none answers, within ``timeout``."""
+    from tac.runtime import topics
     from tac_msgs.srv import InjectFault
-    from tac_ros import topics
 
     if harness._probe is None:
         harness._probe = harness.node("tac_testing_probe")
@@ -219,7 +219,7 @@ class TacGraph:
     _closed: bool = field(default=False, repr=False)
 
     def __getitem__(self, name: str):
-        from tac_ros.topics import join
+        from tac.runtime.topics import join
 
         return self.nodes[name if name.startswith("/") else join(self.namespace, name)]
 

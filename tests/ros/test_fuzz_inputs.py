@@ -102,7 +102,8 @@ class Probe:
     def __init__(self, harness, name: str, ns: str = "") -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from tac_ros import qos, topics
+        from tac.runtime import topics
+        from tac_ros import qos
 
         self.h, self.ns = harness, ns
         self.node = harness.node(name)
@@ -119,7 +120,7 @@ class Probe:
         return lambda m: None if m.header.frame_id == FUZZ else into.append(m)
 
     def name(self, rel: str) -> str:
-        from tac_ros import topics
+        from tac.runtime import topics
 
         return topics.join(self.ns, rel)
 
@@ -215,8 +216,8 @@ class Fuzzed:
     """A Kundur graph (the module's: at half real time, no fault scheduled, a long horizon)."""
 
     def __init__(self, harness, nodes: dict, ns: str = "", probe_name: str = "fuzz_probe") -> None:
+        from tac.runtime import topics
         from tac_msgs.msg import PmuFrame, SwitchCommand
-        from tac_ros import topics
 
         self.h, self.nodes, self.ns = harness, nodes, ns
         self.probe = Probe(harness, probe_name, ns)
@@ -232,7 +233,7 @@ class Fuzzed:
                                        p.record(p.commands[dc]), 50)
 
     def __getitem__(self, rel: str):
-        from tac_ros import topics
+        from tac.runtime import topics
 
         return self.nodes[topics.join(self.ns, rel)]
 
@@ -292,8 +293,8 @@ def per_pmu_supervisor(h, sup, probe):
     :data:`PER_PMU`, where its frames go (recorded: returned)."""
     from rclpy.parameter import Parameter
 
+    from tac.runtime import topics
     from tac_msgs.msg import PmuFrame
-    from tac_ros import topics
     from tac_supervisor.supervisor_node import SupervisorNode
 
     remaps = []
@@ -445,7 +446,7 @@ def test_supervisor_drops_and_counts_every_malformed_batch(g):
     (test_supervisor_node: the good ones beside it are taken), a broken batch is dropped whole;
     each drop counted once and named."""
 
-    from tac_ros import topics
+    from tac.runtime import topics
 
     sup, probe = g.sup, g.probe
     pmus = _pmu_cases(sup)
@@ -467,7 +468,7 @@ def test_supervisor_drops_and_counts_every_malformed_batch(g):
 def test_supervisor_drops_and_counts_every_malformed_sample(g):
     """A supervisor reading per-PMU topics (PMUs streaming on their own, a bag replayed):
     every malformed sample dropped, counted once, named; its frames still come."""
-    from tac_ros import topics
+    from tac.runtime import topics
 
     sup, probe = g.sup_pp, g.probe
     pmus = _pmu_cases(sup)
@@ -511,8 +512,8 @@ def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g, intake):
     """NaN values and STAT data-invalid are repaired like lost samples (counted invalid), old
     stamps are late (counted), a second sample for a slot is dropped (counted): none is lost
     without a count, none breaks the frames. In a PmuBatch or on per-PMU topics."""
+    from tac.runtime import topics
     from tac_msgs.msg import PmuSample
-    from tac_ros import topics
 
     sup, probe = (g.sup, g.probe) if intake == "batch" else (g.sup_pp, g.probe)
     pmus = _pmu_cases(sup)
@@ -667,7 +668,7 @@ def test_coordinator_drops_and_counts_malformed_frames_and_events(g):
     """Frames and events: every malformed one dropped and counted; replays of the decided
     fault's events (a copy of its APPLIED would reopen it), a clearing of another fault, a
     second clearing: dropped too; the next real fault is still decided."""
-    from tac_ros import topics
+    from tac.runtime import topics
 
     coord, probe = g.coord, g.probe
     d1 = g.decide()
@@ -747,7 +748,7 @@ def test_plant_and_coordinator_drop_and_count_malformed_statuses(g):
     """A DcStatus reaches the plant and the coordinator: each drops and counts every malformed
     one (another DC's id on a DC's topic included: it would switch that DC), and the plant
     keeps every DC's q."""
-    from tac_ros import topics
+    from tac.runtime import topics
 
     sim, coord, probe = g.sim, g.coord, g.probe
     switched = len(sim.plant.plant.q_log)
@@ -783,8 +784,8 @@ def bad_request(draw, buses, horizon):
 
 
 def test_plant_refuses_and_counts_malformed_fault_requests(g):
+    from tac.runtime import topics
     from tac_msgs.srv import InjectFault
-    from tac_ros import topics
 
     sim, probe = g.sim, g.probe
     client = probe.node.create_client(InjectFault, probe.name(topics.INJECT_FAULT))
@@ -880,7 +881,7 @@ def test_agents_drop_or_refuse_every_malformed_or_forged_command(g):
     """Commands: malformed ones dropped, unsigned / forged / foreign / replayed / stale /
     future ones refused, even signed with the coordinator's own key; every one counted; the
     agents and the plant still follow the next real decision."""
-    from tac_ros import topics
+    from tac.runtime import topics
 
     probe, signer = g.probe, g.coord.signer
     if not all(a.core.decision_id > 0 for a in g.agents.values()):
@@ -975,7 +976,8 @@ def test_lockstep_peers_and_plant_drop_and_count_malformed_ticks_acks_and_data(t
     counted by every peer, malformed acks by the plant; malformed samples, frames, events and
     commands under lockstep too; the barrier drops no peer and the event is still decided and
     applied."""
-    from tac_ros import qos, topics
+    from tac.runtime import topics
+    from tac_ros import qos
 
     ls = {"lockstep": True}
     graph = tac_graph("kundur", namespace="/fuzz_ls", extra={

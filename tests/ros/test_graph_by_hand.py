@@ -147,7 +147,7 @@ def test_a_restarted_coordinator_resumes_decision_ids_and_its_commands_are_accep
     ros.kill(old)
     new = rebuild_node(ros, graph, old, extra)
     sim = nodes["/grid_sim"]
-    assert ros.spin_until(lambda: new.decision_id >= first, 10.0)  # heard from the DCs
+    assert ros.spin_until(lambda: new.app.decision_id >= first, 10.0)  # heard from the DCs
     probe = ros.node("restart_probe")
     start = sim.plant.t + 1.5  # after a steady-state window of the new coordinator
     assert _inject(ros, probe, 8, at=start).accepted

@@ -71,7 +71,7 @@ def _run_once(tamper=None, timeout_s: float = 30.0):
         return SimpleNamespace(
             q_log=sorted(tuple(x) for x in sim.plant.result()["q_log"]),
             S=sim.plant.result()["S"], stamp=to_seconds(d.header.stamp), q=list(d.q),
-            step=sim.step_s, lockstep=sim.lockstep.summary(), tampered=tampered, wall=wall,
+            step=sim.app.step_s, lockstep=sim.lockstep.summary(), tampered=tampered, wall=wall,
             errors=[st.message for a in diags for st in a.status if st.level == b"\x02"])
     finally:
         h.close()

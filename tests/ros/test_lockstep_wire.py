@@ -30,9 +30,10 @@ def test_conversions_round_trip():
 def test_malformed_and_foreign_messages_are_dropped_and_counted(ros):
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from tac.runtime import topics
     from tac.runtime.lockstep import SUPERVISOR, Ack, Tick
     from tac_msgs.msg import LockstepAck, LockstepTick
-    from tac_ros import qos, topics
+    from tac_ros import qos
     from tac_ros.diagnostics import Diagnostics
     from tac_ros.lockstep import LockstepPeer, LockstepPlant, ack_to_msg, tick_to_msg
 
@@ -97,9 +98,10 @@ def test_a_peer_joining_late_takes_the_counts_of_its_first_tick(ros):
     its first tick at once (WARN: not deterministic), then counts on from there."""
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from tac.runtime import topics
     from tac.runtime.lockstep import SUPERVISOR, Tick
     from tac_msgs.msg import LockstepAck, LockstepTick
-    from tac_ros import qos, topics
+    from tac_ros import qos
     from tac_ros.diagnostics import Diagnostics
     from tac_ros.lockstep import LockstepPeer, tick_to_msg
 

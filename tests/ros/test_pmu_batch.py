@@ -1,4 +1,4 @@
-"""tac_ros.pmu_batch: a step's samples packed into one PmuBatch come back as the same samples,
+"""tac.runtime.pmu_batch: a step's samples packed into one PmuBatch come back as the same samples,
 stamped to the nanosecond as the per-PMU topics stamp them; an entry that is no sample of its
 PMU costs that entry only."""
 
@@ -28,12 +28,13 @@ def _samples(pmus, t: float):
 
 
 def test_pack_then_unpack_gives_the_samples_back():
+    from tac.runtime.pmu_batch import pack, unpack
+    from tac_msgs.msg import PmuBatch
     from tac_ros.convert import to_stamp
-    from tac_ros.pmu_batch import pack, unpack
 
     pmus = _fleet()
     sent = _samples(pmus, 12.3456789)
-    m = pack(sent, 12.36)
+    m = pack(sent, 12.36, PmuBatch())
     got = list(unpack(m, {c.pmu_id: c for c in pmus}))
     assert [why for _, _, why in got] == [""] * len(sent)
     for s, (pid, r, _) in zip(sent, got, strict=True):
@@ -45,8 +46,8 @@ def test_pack_then_unpack_gives_the_samples_back():
 
 
 def test_stamps_round_as_to_stamp_does():
+    from tac.runtime.pmu_batch import stamp_parts
     from tac_ros.convert import to_stamp
-    from tac_ros.pmu_batch import stamp_parts
 
     t = np.concatenate([np.random.default_rng(0).uniform(0, 1e4, 5000),
                         [0.0, 0.9999999996, 1.9999999995, 3 - 1e-12, 2**20 + 0.5]])
@@ -56,11 +57,12 @@ def test_stamps_round_as_to_stamp_does():
 
 
 def test_a_bad_entry_is_dropped_alone_and_a_stamp_before_zero_is_zero():
-    from tac_ros.pmu_batch import pack, unpack
+    from tac.runtime.pmu_batch import pack, unpack
+    from tac_msgs.msg import PmuBatch
 
     pmus = _fleet()
     sent = _samples(pmus[:3], 0.002)
-    m = pack(sent, 0.03)
+    m = pack(sent, 0.03, PmuBatch())
     assert (m.stamp_sec[2], m.stamp_nanosec[2]) == (0, 0)  # skewed before t = 0: stamped 0
     m.bus[1] = 999_999
     m.pmu_ids[0] = "pmu_nobody"

@@ -44,18 +44,18 @@ def test_frames_complete_under_drops(tac_graph, repo):
     sup.frame_pub.publish = lambda m: (frames.append(m), publish(m))[1]  # as sent, no transport
     assert g.harness.spin_until(lambda: sim.done, 240.0), f"plant stuck at t={sim.plant.t:.3f}"
     assert not sim.lockstep.dropped, sim.lockstep.summary()
-    assert g.harness.spin_until(lambda: sup.lockstep.counts["samples"] >= sim._n_samples, 5.0)
+    assert g.harness.spin_until(lambda: sup.lockstep.counts["samples"] >= sim.app.n_samples, 5.0)
     core = sup.sup
     # every sample sent reached the supervisor and was taken into its frame (those of the last
     # step are held: the plant sends no tick after its horizon)
     assert sum(st.received for st in core.pmu_stats) + len(sup.lockstep.held["samples"]) == \
-        sim._n_samples
+        sim.app.n_samples
     assert (core.late, core.future, core.unknown, core.malformed) == (0, 0, 0, 0)
     # one frame per slot, none skipped, up to the last tick's time - lag
     idx = [f.frame_index for f in frames]
     assert idx == list(range(idx[0], idx[0] + len(idx)))
     last = frames[-1].header.stamp.sec + frames[-1].header.stamp.nanosec * 1e-9
-    assert horizon - 0.1 - 2 * sim.step_s - 1e-6 <= last <= horizon - 0.1
+    assert horizon - 0.1 - 2 * sim.app.step_s - 1e-6 <= last <= horizon - 0.1
     later = [f for f in frames if f.header.stamp.sec >= 1]  # history exists after the first second
     assert len(later) > 150
     values = np.array([f.values for f in later])
@@ -155,10 +155,10 @@ def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, r
     from rosgraph_msgs.msg import Clock
 
     from tac.pmu import PmuSample as CoreSample
+    from tac.runtime.pmu_batch import pack
     from tac_msgs.msg import PmuBatch
     from tac_ros import qos
     from tac_ros.convert import to_stamp
-    from tac_ros.pmu_batch import pack
     from tac_supervisor.supervisor_node import SupervisorNode
 
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
@@ -173,12 +173,12 @@ def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, r
     def batch(t):
         s = CoreSample(c.pmu_id, int(t * 60), c.bus, t, 60.0, 0.0, 1.0, 0.0, tuple(c.flows),
                        np.ones(len(c.flows)))
-        return pack([s], t)
-    assert ros.spin_until(lambda: sup._before_clock >= 3 or pub.publish(batch(41.0)) or False, 5.0)
+        return pack([s], t, PmuBatch())
+    assert ros.spin_until(lambda: sup.app.before_clock >= 3 or pub.publish(batch(41.0)) or False, 5.0)
     assert sup.diag.dropped == 0 and sup.samples_in >= 3
     clock.publish(Clock(clock=to_stamp(41.05)))
     assert ros.spin_until(lambda: sup.get_clock().now().nanoseconds > 0, 5.0)
-    assert ros.spin_until(lambda: sup._before_clock == 0 or pub.publish(batch(41.0167)) or False,
+    assert ros.spin_until(lambda: sup.app.before_clock == 0 or pub.publish(batch(41.0167)) or False,
                           5.0)
     st = sup.sup.pmu_stats[list(sup.pmus).index("pmu6")]
     assert st.received + st.late >= 1 and sup.diag.dropped == 0

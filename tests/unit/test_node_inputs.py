@@ -1,4 +1,4 @@
-"""The checks at the nodes' boundary (tac_ros.validate, ROS-free: plain objects stand in for the
+"""The checks at the nodes' boundary (tac.runtime.message_checks, ROS-free: plain objects stand in for the
 messages), the lockstep tick bounds, and the plant loop after a failed step (the failure is
 raised once, by take; the run up to it is still there)."""
 
@@ -9,7 +9,7 @@ from types import SimpleNamespace as NS
 
 import pytest
 
-from tac_ros import validate
+from tac.runtime import message_checks as validate
 
 
 def _stamp(sec=5, nanosec=0):

@@ -49,13 +49,6 @@ class MbcDecision:
     def code(self) -> int:
         return int(combo_codes(self.q[None, :])[0])
 
-    @property
-    def best_status(self) -> np.ndarray | None:
-        """argmin of eq. 3 over every combination (the model's exhaustive optimum)."""
-        if self.S_status is None:
-            return None
-        return all_combos(len(self.dc_ids))[int(np.nanargmin(self.S_status))]
-
     def to_dict(self) -> dict:
         return {
             "case": self.case_id, "oc": self.oc, "fault_bus": self.fault_bus,

@@ -261,11 +261,3 @@ class PmuFleet:
 
     def deliver(self, now: float) -> list[PmuSample]:
         return [s for _, s in self.queue.pop_due(now)]
-
-    def next_event(self) -> float | None:
-        """Earliest of the next reporting instant and the next arrival."""
-        cands = [s.next_time for s in self.streams.values()]
-        nd = self.queue.next_due()
-        if nd is not None:
-            cands.append(nd)
-        return min(cands) if cands else None

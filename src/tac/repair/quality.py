@@ -23,18 +23,6 @@ class Quality(IntEnum):
     REPAIRED_DNN = 4
     MISSING = 255  # no value (NaN): nothing to repair from yet
 
-    @property
-    def is_repaired(self) -> bool:
-        return self in (
-            Quality.REPAIRED_STATISTICAL,
-            Quality.REPAIRED_MINIMAL_ERROR,
-            Quality.REPAIRED_DNN,
-        )
-
-    @property
-    def is_measured(self) -> bool:
-        return self in (Quality.OK, Quality.LATE_ACCEPTED)
-
 
 QUALITY_OK = int(Quality.OK)
 QUALITY_LATE_ACCEPTED = int(Quality.LATE_ACCEPTED)

@@ -228,10 +228,6 @@ class Supervisor:
         st.received += 1
         return ACCEPTED
 
-    def push_many(self, samples: Iterable[PmuSample], now: float) -> None:
-        for s in samples:
-            self.push(s, now)
-
     def load_history(self, values: np.ndarray, channels: Sequence[str] | None = None) -> None:
         """Give the repair method historical data: rows of consecutive frames at ``fps`` (e.g.
         PMU traces of simulated faults from the training set), columns ``channels`` (default:

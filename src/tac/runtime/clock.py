@@ -19,3 +19,21 @@ def clock_mismatch(stamp_s: float, now_s: float) -> str | None:
     return (f"clock mismatch: message stamped {stamp_s:.0f} s (wall time) but this node's clock "
             f"reads {now_s:.3f} s (sim time): the sender runs on wall time; run it with "
             "use_sim_time true")
+
+
+NS = 1_000_000_000  #: nanoseconds per second
+
+
+def stamp_s(stamp) -> float:
+    """A stamp (``sec``, ``nanosec``: builtin_interfaces/Time or alike) in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_ns(stamp) -> int:
+    """A stamp in integer nanoseconds (what signatures cover)."""
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def to_ns(t: float) -> int:
+    """Seconds to integer nanoseconds (a record's stamp)."""
+    return int(round(t * NS))

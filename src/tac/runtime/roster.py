@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tac.runtime.effects import Level
+
 
 @dataclass
 class DcState:
@@ -41,7 +43,7 @@ class DcRoster:
         return [d for d, ok in zip(self.dc_ids, self.available(now), strict=True) if not ok]
 
 
-OK, WARN, ERROR = 0, 1, 2  #: diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR = Level.OK, Level.WARN, Level.ERROR  #: /diagnostics levels, by name
 LOST_AFTER = 5.0  #: silent for this many heartbeat timeouts: out of service (ERROR)
 
 

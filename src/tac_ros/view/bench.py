@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from tac.errors import ArtifactError
+from tac.runtime.run_result import RunResult
 
 MODES = ("no view", "view, no client", "view + client")
 
@@ -53,7 +54,8 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
     import rclpy
     from rosgraph_msgs.msg import Clock
 
-    from tac_ros import qos, topics
+    from tac.runtime import topics
+    from tac_ros import qos
     from tac_ros.demo import with_view
     from tac_ros.graph import load_graph, processes
     from tac_ros.launch import ProcessGroup
@@ -104,9 +106,9 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
     if why:
         raise ArtifactError(f"bench view ({mode}): the graph did not reach its horizon: {why}"
                             + (f"\n{failures}" if failures else ""))
-    summary = json.loads(out.with_suffix(".json").read_text())
+    summary = RunResult.read(out)
     view = next((v for k, v in cpu.items() if k.startswith("view")), 0.0)
-    return {"mode": mode, "rtf": summary["real_time_factor"], "wall_s": wall,
+    return {"mode": mode, "rtf": summary.real_time_factor, "wall_s": wall,
             "cpu": cpu, "view_cpu": view, "graph_cpu": sum(cpu.values()),
             "client_msgs_per_s": received / wall if client else 0.0, "bench_cpu": bench_cpu}
 

@@ -22,8 +22,8 @@ import time
 from typing import TYPE_CHECKING
 
 from tac.errors import ConfigError, TacError
-from tac_ros import topics
-from tac_ros.topics import join
+from tac.runtime import topics
+from tac.runtime.topics import join
 
 if TYPE_CHECKING:
     from rclpy.node import Node

@@ -12,8 +12,8 @@ from tac_ros.view.bridge import check_bind, url
 
 def view_args(args: argparse.Namespace) -> tuple[list[str], str]:
     """The node's ROS arguments for the command line, and the layout file to suggest."""
+    from tac.runtime.topics import join
     from tac_ros.graph import _path, clock_remap, load_graph
-    from tac_ros.topics import join
     from tac_ros.view.layout import layout_path
 
     ros = ["--ros-args"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from tac_ros import validate
+from tac.runtime import message_checks as validate
 
 DECISION_SCHEMA = {
     "type": "object", "title": "tac_view/DecisionSummary",

@@ -15,8 +15,8 @@ import json
 import sys
 from pathlib import Path
 
-from tac_ros import topics
-from tac_ros.topics import join
+from tac.runtime import topics
+from tac.runtime.topics import join
 
 MAX_PMUS = 6  #: frequency traces in the PMU plot: generator buses, evenly spread, + reference
 CASES = ("kundur", "wecc179")

@@ -64,10 +64,6 @@ class PlantData:
             raise ConfigError(f"bus {bus} is not in the network") from None
 
 
-def _arr(x) -> np.ndarray:
-    return np.asarray(x, dtype=float)
-
-
 def _vals(mdl, on: np.ndarray, names) -> dict[str, np.ndarray]:
     out = {}
     for nm in names:

@@ -14,7 +14,7 @@ CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 EVENTS = "grid/events"
 ENERGY = "grid/energy"  #: the plant's E(t) and E(t)/E(t0) after each step (tac_msgs/PlantEnergy)
-#: every PMU sample of a plant step in one message (tac_msgs/PmuBatch; tac_ros.pmu_batch)
+#: every PMU sample of a plant step in one message (tac_msgs/PmuBatch; tac.runtime.pmu_batch)
 PMU_BATCH = "grid/pmu_batch"
 FRAMES = "supervisor/frames"
 DECISION = "coordinator/decision"

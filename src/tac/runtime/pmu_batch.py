@@ -17,33 +17,32 @@ import numpy as np
 
 from tac.pmu import PmuConfig
 from tac.pmu import PmuSample as CoreSample
-from tac_ros import validate
-from tac_ros.convert import to_stamp
-from tac_ros.validate import NS
+from tac.runtime import message_checks as validate
+from tac.runtime.message_checks import NS
 
 
 class Stamp(NamedTuple):
-    """A builtin_interfaces/Time's two fields (what :func:`tac_ros.validate.stamp` reads)."""
+    """A builtin_interfaces/Time's two fields (what :func:`tac.runtime.message_checks.stamp` reads)."""
 
     sec: int
     nanosec: int
 
 
 def stamp_parts(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(sec, nanosec)`` of times ``t`` (s, >= 0), as :func:`tac_ros.convert.to_stamp` rounds."""
+    """``(sec, nanosec)`` of times ``t`` (s, >= 0), as ``tac_ros.convert.to_stamp`` rounds."""
     sec = np.floor(t)
     ns = np.round((t - sec) * 1e9)
     carry = ns >= NS
     return (sec + carry).astype(np.int32), np.where(carry, ns - NS, ns).astype(np.uint32)
 
 
-def pack(samples: Sequence[CoreSample], t: float):
-    """The PmuBatch of ``samples`` (delivered by sim time ``t``), in their order; stamps as the
-    per-PMU topics carry them (a negative one, skewed before t = 0, is stamped 0)."""
-    from tac_msgs.msg import PmuBatch
-
-    m = PmuBatch()
-    m.header.stamp, m.header.frame_id = to_stamp(t), "grid"
+def pack(samples: Sequence[CoreSample], t: float, m):
+    """Fill ``m``, an empty PmuBatch (the caller's: this module is ROS-free), with ``samples``
+    (delivered by sim time ``t``) in their order; stamps as the per-PMU topics carry them (a
+    negative one, skewed before t = 0, is stamped 0). Returns ``m``."""
+    sec, ns = stamp_parts(np.array([max(t, 0.0)]))
+    m.header.stamp.sec, m.header.stamp.nanosec = int(sec[0]), int(ns[0])
+    m.header.frame_id = "grid"
     if not samples:
         return m
     sec, ns = stamp_parts(np.maximum([s.stamp for s in samples], 0.0))
