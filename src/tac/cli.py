@@ -45,7 +45,7 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "topic": ("list, echo and time topics", ("tac_ros.topic_cli",)),
     "train": ("train a Total-Action model (CV over a grid)", ("tac.learn.commands",)),
     "validate": ("validate the engines and the features", (
-        "tac.experiments.features", "tac.grid.commands")),
+        "tac.experiments.feature_fidelity", "tac.grid.commands")),
     "view": ("live view of the running graph (Foxglove)", ("tac_ros.view.cli",)),
 }
 

@@ -8,8 +8,8 @@ import pytest
 
 from tac.learn.artifact import load_model, save_model
 from tac.learn.data import DELAY_FEATURE
-from tac.learn.features import Scaler
 from tac.learn.models import StructuredNet
+from tac.learn.scaling import Scaler
 from tac_ros.testing import inject_fault, wait_for_decision
 from tac_ros.workspace import repo_root
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from tac.combos import all_combos
 from tac.coordinate import Coordinator, decide
 from tac.coordinate.bench import synthetic_like, time_decisions
 from tac.errors import ConfigError
 from tac.learn import EventTable, TrainConfig, fit
-from tac.learn.data import all_combos
 from tac.learn.synthetic import SyntheticSystem
 
 torch.set_num_threads(1)

@@ -7,12 +7,12 @@ import pytest
 import torch
 from torch import nn
 
+from tac.combos import all_combos
 from tac.coordinate import Coordinator
 from tac.coordinate.bench import synthetic_like
 from tac.learn.artifact import TAModel, load_model
-from tac.learn.data import all_combos
-from tac.learn.features import Scaler, TargetScaler
 from tac.learn.models import EnsembleNet, MLPNet, StructuredNet
+from tac.learn.scaling import Scaler, TargetScaler
 
 torch.set_num_threads(1)
 F, NC = 9, 6

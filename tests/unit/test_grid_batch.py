@@ -8,10 +8,10 @@ import torch
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
-from tac.grid.algorithm1 import total_action_batch
 from tac.grid.batch import BatchPlant, plantdata, run_events
 from tac.grid.batch.blocks import Cx
 from tac.grid.batch.integrate import Stepper
+from tac.grid.combination_runs import total_action_batch
 from tac.grid.factory import make_engine
 from tac.grid.fault import Fault
 
@@ -111,7 +111,7 @@ def test_generate_with_the_batch_engine_writes_a_standard_dataset(tmp_path):
 @pytest.mark.slow
 def test_validation_against_andes_meets_the_targets(tmp_path):
     """The issue's thresholds on full-horizon Kundur events (all 8 combinations each)."""
-    from tac.grid.batch.validate import TARGETS, validate
+    from tac.grid.batch.against_andes import TARGETS, validate
 
     checks = validate("kundur", ["OC2", "OC9"], [6, 8], str(tmp_path / "rep"))
     for c in checks:
@@ -213,7 +213,7 @@ def test_counterfactuals_add_the_fixed_set_on_before_the_fault():
 
 
 def test_swapped_pair_gap_names_a_near_tie():
-    from tac.grid.batch.validate import swapped_max_gap
+    from tac.grid.batch.against_andes import swapped_max_gap
 
     ref = np.array([1.00, 1.01, 1.50, 2.00])
     assert swapped_max_gap(ref * 1.02, ref) == 0.0  # same order

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from tac.combos import all_combos, combo_codes
 from tac.errors import ConfigError
 from tac.learn import EventTable, Scaler, TargetScaler, event_metrics, group_kfold, make_split
-from tac.learn.data import all_combos, combo_codes
 from tac.learn.synthetic import SyntheticSystem
 
 torch.set_num_threads(1)

@@ -8,8 +8,8 @@ import numpy as np
 import torch
 
 from tac.learn.artifact import TAModel
-from tac.learn.features import Scaler, TargetScaler
 from tac.learn.models import build_net
+from tac.learn.scaling import Scaler, TargetScaler
 
 from .decide import Coordinator
 

@@ -40,9 +40,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from tac.combos import all_combos
 from tac.errors import ConfigError
 from tac.learn.artifact import TAModel
-from tac.learn.data import all_combos
 
 from .fast import FastNet, Unsupported
 from .search import exhaustive, local_search, sequential

@@ -264,7 +264,7 @@ def _success(task: Task, res, wall_s: float) -> dict:
 
 def run_task(task: Task) -> dict:
     """Worker side: simulate one event. Never raises for simulation trouble: returns a failure."""
-    from tac.grid.algorithm1 import total_action_batch
+    from tac.grid.combination_runs import total_action_batch
 
     t0 = time.time()
     try:

@@ -15,7 +15,7 @@ from tac.design.openloop import damping
 def nonlinear_check(case, oc_name: str, faults: list[int] | None = None) -> dict:
     """Total Action (batch engine) per fault with no DC, each DC alone, the fixed set and all DCs
     switched on at clearing (``t_switch = t_clear``)."""
-    from tac.grid.algorithm1 import total_action_batch
+    from tac.grid.combination_runs import total_action_batch
 
     ids = case.dc_ids
     rows = {"no DC": [0] * len(ids)}

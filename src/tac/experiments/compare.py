@@ -32,7 +32,8 @@ def counterfactuals(case, oc, fault: Fault, chosen, t_switch: float, t_end: floa
     on the graph plant's stepping path (tac.runtime.plant.simulate_scheme); with `best`, every
     combination is simulated and the best one added; with `fixed_pre`, the fixed set on from
     t = 0 (as deployed, before the fault) is added last."""
-    from tac.grid import all_combos, make_engine
+    from tac.combos import all_combos
+    from tac.grid import make_engine
     from tac.runtime.plant import simulate_scheme
 
     n_c = len(case.dc_ids)

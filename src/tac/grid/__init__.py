@@ -13,9 +13,8 @@ Units: frequencies Hz, speeds pu, voltages pu / rad, line flows MW ("a-b" = all 
 H in s on the system base (100 MVA), S in pu*s on the system base (tac.energy).
 """
 
-from tac.combos import all_combos
-from tac.grid.algorithm1 import total_action_batch
 from tac.grid.case import Case, load_case
+from tac.grid.combination_runs import total_action_batch
 from tac.grid.engine import BatchResult, Engine, Measurements
 from tac.grid.factory import make_engine, sample_oc
 from tac.grid.fault import Fault
@@ -28,7 +27,6 @@ __all__ = [
     "Fault",
     "Measurements",
     "OperatingCondition",
-    "all_combos",
     "load_case",
     "make_engine",
     "sample_oc",

@@ -33,7 +33,7 @@ def _ints(s: str | None) -> list[int] | None:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from tac.grid.batch.validate import validate
+    from tac.grid.batch.against_andes import validate
 
     ocs = None if args.oc in (None, "") else args.oc.split(",")
     out = args.out or f"reports/engines/{args.case}"

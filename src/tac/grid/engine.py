@@ -1,6 +1,6 @@
 """The engine interface of the plant (shared by the ANDES reference engine and the batch
 engine) and the record of one event of Algorithm 1. Interface only: engines are built by
-:func:`tac.grid.factory.make_engine`, events run by :func:`tac.grid.algorithm1.total_action_batch`.
+:func:`tac.grid.factory.make_engine`, events run by :func:`tac.grid.combination_runs.total_action_batch`.
 
 A steppable simulation::
 

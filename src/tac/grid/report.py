@@ -380,7 +380,7 @@ def _ta_section(case, data, fixed, out, plt, log, plot_events: int = 6) -> list[
 
 def energy_traces(case, oc, fault, combos, t_end=None, t_switch=None):
     """E(t) of a few combinations (simulated), for plots when a dataset has no traces."""
-    from tac.grid.algorithm1 import total_action_batch
+    from tac.grid.combination_runs import total_action_batch
 
     res = total_action_batch(case, oc, fault, combos=combos, t_end=t_end, t_switch=t_switch,
                              keep_traces=True)

@@ -1,10 +1,10 @@
 """Learning the Total Action: dataset view, features, splits, approximators, training, metrics."""
 
 from .artifact import TAModel, load_model, save_model
-from .data import EventTable, all_combos, combo_codes
-from .features import Scaler, TargetScaler
+from .data import EventTable
 from .metrics import event_metrics, spearman, summarize
 from .models import EnsembleNet, MLPNet, StructuredNet, TANet, build_net
+from .scaling import Scaler, TargetScaler
 from .splits import Split, group_kfold, make_split
 from .studies import learning_curve, retrain_config, train_on_faults
 from .training import TrainConfig, cross_validate, evaluate_model, fit, grid, train_net
@@ -20,9 +20,7 @@ __all__ = [
     "TANet",
     "TargetScaler",
     "TrainConfig",
-    "all_combos",
     "build_net",
-    "combo_codes",
     "cross_validate",
     "evaluate_model",
     "event_metrics",

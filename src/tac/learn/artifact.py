@@ -21,12 +21,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from tac.combos import all_combos
 from tac.errors import ArtifactError
 from tac.grid.features import FEATURES, LEGACY_FEATURES, check_features
 
-from .data import DELAY_FEATURE, all_combos, measured_names
-from .features import Scaler, TargetScaler
+from .data import DELAY_FEATURE, measured_names
 from .models import TANet, build_net
+from .scaling import Scaler, TargetScaler
 
 FORMAT = "tac-ta-model"
 FORMAT_VERSION = 1

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from tac.combos import all_combos, combo_codes  # noqa: F401  (re-exported)
+from tac.combos import combo_codes
 from tac.data.dataset import Dataset, DatasetMeta
 from tac.errors import ArtifactError
 

@@ -18,10 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from tac.combos import all_combos
 from tac.data.dataset import Dataset, DatasetMeta, Event
 from tac.grid.features import FEATURES
-
-from .data import all_combos
 
 DEFAULT_FAULTS = ("13", "7", "28", "27", "6", "57", "69", "107", "154", "157", "85")
 

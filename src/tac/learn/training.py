@@ -28,9 +28,9 @@ from tac.errors import ConfigError
 from .artifact import TAModel
 from .augment import make_augmenter, pmu_view
 from .data import EventTable, switch_delay
-from .features import Scaler, TargetScaler
 from .metrics import summarize, table_metrics
 from .models import EnsembleNet, MLPNet, StructuredNet, TANet
+from .scaling import Scaler, TargetScaler
 from .splits import group_kfold
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from tac.combos import all_combos, combo_codes
 from tac.errors import ArtifactError, TacError
-from tac.grid.algorithm1 import total_action_batch
+from tac.grid.combination_runs import total_action_batch
 from tac.grid.fault import Fault
 from tac.mbc.decide import ModelBasedCoordinator
 

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import bisect
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
-from tac.errors import ConfigError
+from tac.errors import ArtifactError, ConfigError
 from tac.grid.features import FEATURES, FeatureDef, y02_from_reports
 
 STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps are in us, and a
@@ -24,6 +25,26 @@ STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps 
 SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: the APPLIED
 # signal may arrive that much behind the frames stamped after it and still find its window
 MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
+
+
+# the surrogate's feature names <-> what the online side must measure
+_FLOW = re.compile(r"^p_tl\[(.+)\]$")
+_DW = re.compile(r"^dw_sg\[(\d+)\]$")
+
+
+def parse_feature_names(names: list[str]) -> tuple[list[str], list[int]]:
+    """["p_tl[6-7]", ..., "dw_sg[10]", ...] -> (tie_lines, gen_buses), order kept."""
+    tie, gens = [], []
+    for n in names:
+        if m := _FLOW.match(n):
+            if gens:
+                raise ArtifactError(f"feature {n!r} after the dw_sg features: y0 = [p_tl, dw_sg]")
+            tie.append(m.group(1))
+        elif m := _DW.match(n):
+            gens.append(int(m.group(1)))
+        else:
+            raise ArtifactError(f"unknown feature name {n!r} (expected p_tl[<line>] or dw_sg[<bus>])")
+    return tie, gens
 
 
 def channel_freq(bus: int) -> str:

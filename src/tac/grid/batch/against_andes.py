@@ -17,7 +17,7 @@ import numpy as np
 
 from tac.combos import all_combos
 from tac.errors import ConfigError
-from tac.grid.algorithm1 import total_action_batch
+from tac.grid.combination_runs import total_action_batch
 from tac.grid.fault import Fault
 
 TARGETS = {"median_rel_err": 0.03, "max_rel_err": 0.10, "spearman": 0.98}
