@@ -27,16 +27,22 @@ __all__ = ["RosHarness", "TacGraph", "build_graph", "graph_path", "inject_fault"
 
 
 class RosHarness:
-    """An rclpy Context of its own with an executor spinning the nodes added to it
-    (single-threaded; ``multithreaded``; or ``events``: the EventsExecutor, whose cost per
-    message does not grow with the number of entities: a whole WECC-179 graph in lockstep
-    runs several times faster on it).
+    """An rclpy Context of its own with an executor spinning the nodes added to it: rclpy's
+    EventsExecutor, as node processes spin (``events``, the default), or the single-threaded
+    one (``events=False``), or ``multithreaded``.
+
+    The EventsExecutor serves each message and timer in the order they came, and its cost per
+    message does not grow with the number of entities (a whole WECC-179 graph in lockstep runs
+    several times faster on it). The single-threaded one takes one message per subscription
+    per wait: on a slow machine a plant stepping twice per tick to catch up outruns its
+    readers' best-effort queues there (the fuzz tests lost most of their PMU batches under
+    ``scripts/throttle.sh 4``), which no node process sees.
 
     The domain is ``domain_id``, else $ROS_DOMAIN_ID (the pytest plugin sets a random one per
     session), else rclpy's default."""
 
     def __init__(self, multithreaded: bool = False, domain_id: int | None = None,
-                 events: bool = False) -> None:
+                 events: bool = True) -> None:
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
 

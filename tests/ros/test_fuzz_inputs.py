@@ -157,15 +157,14 @@ def expect_counted(probe: Probe, readers: dict, rel: str, n: int, publish,
                    arrived: SampleSpy | None = None) -> None:
     """Publish (``publish()``) ``n`` malformed messages on ``rel``; each node of ``readers``
     ({node: count before}) must count every one exactly once, and say so on /diagnostics
-    naming the topic. On a best-effort topic (``arrived``: what reached the node) only the
-    messages that arrived are the node's to count."""
+    naming the topic. On a best-effort topic ``publish`` delivers through ``arrived``
+    (:meth:`SampleSpy.deliver`): what reached the node, resends included, is the node's to
+    count."""
     named = {node: probe.drops_named(node, rel) for node in readers}
     a0 = arrived.n if arrived is not None else 0
     publish()
     h = probe.h
     if arrived is not None:
-        h.spin_until(lambda: arrived.n >= a0 + n, 5.0)
-        arrived.sent += n
         n = arrived.n - a0
     for node, before in readers.items():
         assert h.spin_until(lambda nd=node, b=before: counted(nd) >= b + n, 10.0), (
@@ -179,16 +178,34 @@ def expect_counted(probe: Probe, readers: dict, rel: str, n: int, publish,
                                              before, n)
 
 
+_batch_tag = itertools.count(1)
 
 
 class SampleSpy:
-    """How many of the fuzzer's PmuSamples reached the supervisor (``n``) of those sent
-    (``sent``): the PMU topics are best effort, and a busy subscriber's queue (depth 20) may
-    lose one before the node sees it. A fuzzer's PmuBatch counts as the drops its frame_id
-    says (:func:`batch_msg`). Wraps the node's intake while in a ``with`` block."""
+    """Which of the fuzzer's PmuSamples and PmuBatches reached the supervisor's intake, while
+    in a ``with`` block. ``n``: the samples taken in, a fuzzer's PmuBatch counting as the drops
+    its frame_id says (:func:`batch_msg`); ``seen``: how often each message came (a sample by
+    its seq, a batch by its frame_id).
+
+    The PMU topics are best effort: the transport may lose a message (a reader's queue of 20 on
+    a busy host, a writer its reader has not matched yet). :meth:`deliver` therefore sends one
+    message at a time and waits until the node has it, sending a lost one again: the test
+    decides from what arrived, whatever the machine's speed, and the losses it saw are said
+    (``resent``) instead of being assumed below some ratio."""
+
+    #: how long one send may take to reach the node (wall s) before it is sent again, and how
+    #: many sends a message gets: a message none of them brings is a failure, not a loss
+    WAIT_S, SENDS = 5.0, 6
 
     def __init__(self, sup) -> None:
-        self.sup, self.n, self.sent = sup, 0, 0
+        from collections import Counter
+
+        self.sup, self.n, self.resent = sup, 0, 0
+        self.seen: Counter = Counter()
+
+    @staticmethod
+    def key(msg) -> object:
+        return msg.header.frame_id if hasattr(msg, "pmu_ids") else msg.seq
 
     def __enter__(self) -> SampleSpy:
         take, take_batch = self.sup._sample, self.sup._batch_samples
@@ -196,19 +213,35 @@ class SampleSpy:
         def spy(pmu, msg, *now):
             if msg.seq >= FUZZ_SEQ:
                 self.n += 1
+                self.seen[msg.seq] += 1
             return take(pmu, msg, *now)
 
         def spy_batch(msg, *now):
             if msg.header.frame_id.startswith(f"{FUZZ}:"):
                 self.n += int(msg.header.frame_id.split(":")[1])
+                self.seen[msg.header.frame_id] += 1
             return take_batch(msg, *now)
         self.sup._sample, self.sup._batch_samples = spy, spy_batch
         return self
 
+    def deliver(self, probe: Probe, rel: str, msgs: list) -> None:
+        """Publish ``msgs`` on ``rel`` in order, each once it is sure the one before arrived."""
+        for m in msgs:
+            k = self.key(m)
+            want = self.seen[k] + 1  # (a duplicate, sent on purpose, is the same message again)
+            for _ in range(self.SENDS):
+                probe.publish(rel, m)
+                if probe.h.spin_until(lambda k=k, w=want: self.seen[k] >= w, self.WAIT_S):
+                    break
+                self.resent += 1
+            else:
+                raise AssertionError(f"{rel}: a message ({k}) sent {self.SENDS} times never "
+                                     f"reached {self.sup.get_fully_qualified_name()}")
+
     def __exit__(self, *exc) -> None:
         del self.sup._sample, self.sup._batch_samples  # the class's methods again
-        if exc[0] is None and self.sent:  # the transport lost few: the fuzzing took place
-            assert self.n >= 0.8 * self.sent, (self.n, self.sent)
+        if self.resent:
+            print(f"SampleSpy: {self.resent} best-effort sends lost by the transport, sent again")
 
 
 class Fuzzed:
@@ -269,7 +302,7 @@ def g():
     from tac_ros.testing import RosHarness, build_graph, require_ros
 
     require_ros()
-    h = RosHarness()
+    h = RosHarness()  # the EventsExecutor (see RosHarness: a slow machine)
     try:
         nodes = build_graph(h, "kundur", extra={"grid_sim": {
             "fault_bus": 0, "horizon_s": 900.0, "real_time_factor": 0.5,
@@ -413,7 +446,7 @@ def bad_batch(draw, pmus):
 def batch_msg(samples: list, now: float, layout=None, tag: int | None = None):
     """The PmuBatch of PmuSample messages ``samples`` (their fields as columns), with a broken
     ``layout`` if given; header.frame_id ``fuzz:<tag>`` (the drops it must cost, for
-    :class:`SampleSpy`; default: one per entry, or one with a layout)."""
+    :class:`SampleSpy`; default: one per entry, or one with a layout) and a number of its own."""
     from tac_msgs.msg import PmuBatch
 
     m = PmuBatch(pmu_ids=[s.header.frame_id for s in samples],
@@ -436,7 +469,7 @@ def batch_msg(samples: list, now: float, layout=None, tag: int | None = None):
         shorter = delta < 0 and len(col) >= -delta
         setattr(m, name, col[:delta] if shorter else col + [col[0] if col else 1] * abs(delta))
     n = tag if tag is not None else 1 if layout is not None else len(samples)
-    m.header.frame_id = f"{FUZZ}:{n}"
+    m.header.frame_id = f"{FUZZ}:{n}:{next(_batch_tag)}"  # (unique: SampleSpy.deliver)
     return m
 
 
@@ -458,7 +491,7 @@ def test_supervisor_drops_and_counts_every_malformed_batch(g):
         m = batch_msg([sample_msg(pmus[i], d, now) for i, d in entries], now, layout)
         n = 1 if layout is not None else len(entries)
         expect_counted(probe, {sup: counted(sup)}, topics.PMU_BATCH, n,
-                       lambda: probe.publish(topics.PMU_BATCH, m), spy)
+                       lambda: spy.deliver(probe, topics.PMU_BATCH, [m]), spy)
     with SampleSpy(sup) as spy:
         run()
     frames_still_come(g, probe.frames)
@@ -481,7 +514,7 @@ def test_supervisor_drops_and_counts_every_malformed_sample(g):
                 sample_msg(pmus[i], d, now_of(sup)))
         for rel, msgs in by_topic.items():
             expect_counted(probe, {sup: counted(sup)}, rel, len(msgs),
-                           lambda r=rel, ms=msgs: [probe.publish(r, m) for m in ms], spy)
+                           lambda r=rel, ms=msgs: spy.deliver(probe, r, ms), spy)
     with SampleSpy(sup) as spy:
         run()
     frames_still_come(g, g.frames_pp)
@@ -537,13 +570,11 @@ def test_supervisor_accounts_for_missing_late_and_duplicate_samples(g, intake):
                 set_stamp(m, "old", dt, now)
             entries += [m, m] if kind == "dup" else [m]
         if intake == "batch":
-            probe.publish(topics.PMU_BATCH, batch_msg(entries, now_of(sup), tag=len(entries)))
+            spy.deliver(probe, topics.PMU_BATCH, [batch_msg(entries, now_of(sup),
+                                                            tag=len(entries))])
         else:
             for m in entries:
-                probe.publish(topics.pmu(m.header.frame_id), m)
-        sent = len(entries)
-        g.spin_until(lambda: spy.n >= a0 + sent, 5.0)
-        spy.sent += sent
+                spy.deliver(probe, topics.pmu(m.header.frame_id), [m])
         n = spy.n - a0  # (a copy taken for its slot displaces the real sample: that one counts)
         assert g.spin_until(lambda: accounted() >= before + n, 10.0), (accounted() - before, n)
     with SampleSpy(sup) as spy:
