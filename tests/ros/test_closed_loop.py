@@ -73,7 +73,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
     from tac_ros.bag import BagPlayer, BagRecorder, read_bag
     from tac_ros.testing import RosHarness
 
-    live = RosHarness()  # single-threaded: a multi-threaded one thrashes on 2 cores, and the
+    live = RosHarness()  # one thread: a multi-threaded executor thrashes on 2 cores, and the
     try:  # coordinator then heard the agents too late (all excluded: q = 0) once in CI
         nodes = _graph(live, repo, {})
         rec_node = live.add(rclpy.create_node("recorder", context=live.context,
