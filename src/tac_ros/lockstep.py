@@ -325,3 +325,42 @@ class LockstepPlant:
 
 __all__ = ["KINDS", "LockstepPeer", "LockstepPlant", "ack_from_msg", "ack_to_msg",
            "tick_from_msg", "tick_to_msg"]
+
+
+class LockstepStepping:
+    """The lockstep driver of the plant's application (tac.runtime.plant_app.PlantApp): one
+    step per completed barrier (:class:`LockstepPlant`), the same interface as
+    tac.runtime.plant_app.PacedStepping. A pacing tick or an ack that finds the barrier closed
+    leaves the step owed; the ack that opens it takes it."""
+
+    def __init__(self, node, app, diag, timeout_s: float, lock, step) -> None:
+        self.app, self.step, self.owed = app, step, False
+        self.barrier = LockstepPlant(node, app.case.dc_ids, diag, timeout_s, self.maybe_step, lock)
+        app.lockstep_summary = self.barrier.summary
+
+    def started(self) -> None:
+        self.barrier.start(self.app.t, self.app.n_samples, self.app.n_events)
+        self.tick()
+
+    def tick(self) -> None:
+        self.owed = True
+        self.maybe_step()
+
+    def maybe_step(self) -> None:
+        """An ack or a dropped peer may have opened the barrier: take the step owed, if any."""
+        if self.owed and self.app.started and not self.app.done and self.barrier.is_open():
+            self.owed = False
+            self.step()
+            if not self.app.done:
+                self.barrier.tick(self.app.t, self.app.n_samples, self.app.n_events)
+                self.owed = self.app.pace.rtf == 0  # as fast as the acks allow
+
+    def status_heard(self, dc: str, decision_id: int) -> None:
+        self.barrier.status_heard(dc, decision_id)
+        self.maybe_step()
+
+    def readers(self) -> bool:
+        return self.barrier.peers_subscribed()
+
+    def finished(self) -> None:
+        self.barrier.stop()

@@ -3,7 +3,8 @@ publishes /clock, impaired PMU samples when they arrive (all of a step in one Pm
 PMU's own topic too while someone listens there), and FaultEvents (applied / cleared: the
 protection signal); applies each DC's q when that agent's DcStatus arrives. The policy is
 tac.runtime.plant_app.PlantApp's (over tac.runtime.PlantLoop); this node wires its inputs,
-drives it (paced in real time, or per completed lockstep barrier) and runs its effects."""
+runs its effects, and drives it with the stepping chosen at wiring: paced in real time
+(PacedStepping) or one step per completed lockstep barrier (tac_ros.lockstep.LockstepStepping)."""
 
 from __future__ import annotations
 
@@ -21,13 +22,13 @@ from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
 from tac.runtime import pmu_batch, topics
 from tac.runtime.plant import PlantLoop, PlantRunner, fleet_configs
-from tac.runtime.plant_app import PlantApp, StepSamples
+from tac.runtime.plant_app import PacedStepping, PlantApp, StepSamples
 from tac_msgs.msg import DcStatus, FaultEvent, PlantEnergy, PmuBatch, PmuSample
 from tac_msgs.srv import InjectFault
 from tac_ros import qos
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.effects import EffectRunner, publish_as
-from tac_ros.lockstep import LockstepPlant
+from tac_ros.lockstep import LockstepPlant, LockstepStepping
 from tac_ros.messages import clock_msg, energy_msg, event_msg, sample_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
@@ -90,13 +91,14 @@ class GridSimNode(Node):
                                             p.fault_time_s + p.fault_duration_s))
         self._created = time.perf_counter()
         period = self.app.step_s / p.real_time_factor if p.real_time_factor > 0 else 0.0
-        self.lockstep: LockstepPlant | None = None
-        self._owed = False  # lockstep: the pacing timer fired while the barrier was closed
+        self.lockstep: LockstepPlant | None = None  #: the barrier, under lockstep
         if p.lockstep:  # the second driver: one step per completed barrier
-            self.lockstep = LockstepPlant(self, self.case.dc_ids, self.diag, p.lockstep_timeout_s,
-                                          self._maybe_step, self._lock)
-            self.app.lockstep_summary = self.lockstep.summary
+            self.stepping = LockstepStepping(self, self.app, self.diag, p.lockstep_timeout_s,
+                                             self._lock, self._step)
+            self.lockstep = self.stepping.barrier
             period = period or 0.05  # as fast as the acks allow: they drive the steps
+        else:
+            self.stepping = PacedStepping(self.app, self._step)
         self.timer = self.create_timer(period, self._on_timer)
         self.run([self.app.clock()])
         self.get_logger().info(f"grid_sim up: {p.model_dump()}")
@@ -108,9 +110,8 @@ class GridSimNode(Node):
     def _on_status(self, dc: str, msg: DcStatus) -> None:
         taken, fx = self.app.on_status(dc, msg)
         self.run(fx)
-        if taken and self.lockstep is not None:
-            self.lockstep.status_heard(dc, msg.decision_id)
-            self._maybe_step()
+        if taken:
+            self.stepping.status_heard(dc, msg.decision_id)
 
     @_locked
     def _on_inject(self, req: InjectFault.Request, res: InjectFault.Response):
@@ -121,46 +122,25 @@ class GridSimNode(Node):
     def _readers(self) -> bool:
         pmus = self.batch_pub.get_subscription_count() > 0 or all(
             p.get_subscription_count() > 0 for p in self.pmu_pubs.values())
-        return self.event_pub.get_subscription_count() > 0 and pmus and (
-            self.lockstep is None or self.lockstep.peers_subscribed())
+        return self.event_pub.get_subscription_count() > 0 and pmus and self.stepping.readers()
 
     @_locked
     def _on_timer(self) -> None:
         if self.app.done:
             return
-        if not self.app.started:
-            ready, fx = self.app.graph_ready(self._readers(), time.perf_counter() - self._created)
-            self.run(fx)
-            if not ready:
-                return
+        if self.app.started:
+            return self.stepping.tick()
+        ready, fx = self.app.graph_ready(self._readers(), time.perf_counter() - self._created)
+        self.run(fx)
+        if ready:
             self.app.start(time.perf_counter())
-            if self.lockstep is not None:
-                self.lockstep.start(self.app.t, self.app.n_samples, self.app.n_events)
-                self._owed = True
-                return self._maybe_step()
-        if self.lockstep is not None:
-            self._owed = True
-            return self._maybe_step()
-        for _ in range(self.app.pace.due_steps(time.perf_counter(), self.app.t)):
-            if self.app.done:
-                break
-            self._step()
-
-    def _maybe_step(self) -> None:
-        """Lockstep: an ack or a dropped peer may have opened the barrier: take the step owed."""
-        if self._owed and self.app.started and not self.app.done and self.lockstep.is_open():
-            self._owed = False
-            self._step()
-            if not self.app.done:
-                self.lockstep.tick(self.app.t, self.app.n_samples, self.app.n_events)
-                self._owed = self.params.real_time_factor == 0  # as fast as the acks allow
+            self.stepping.started()
 
     def _step(self) -> None:
         self.run(self.app.step(time.perf_counter()))
         if self.app.done:
             self.timer.cancel()
-            if self.lockstep is not None:
-                self.lockstep.stop()
+            self.stepping.finished()
 
     def _publish_samples(self, s: StepSamples) -> None:
         """The step's samples: one PmuBatch, and each on its PMU's topic if that has a

@@ -212,3 +212,29 @@ class PlantApp:
 
 def wall_clock() -> float:
     return time.perf_counter()
+
+
+class PacedStepping:
+    """The real-time driver of a :class:`PlantApp`: at each pacing tick, one step, or up to
+    CATCH_UP when behind (``step()`` takes one and runs its effects)."""
+
+    def __init__(self, app: PlantApp, step) -> None:
+        self.app, self.step = app, step
+
+    def started(self) -> None:
+        self.tick()  # the first step at once
+
+    def tick(self) -> None:
+        for _ in range(self.app.pace.due_steps(wall_clock(), self.app.t)):
+            if self.app.done:
+                break
+            self.step()
+
+    def status_heard(self, dc: str, decision_id: int) -> None:
+        pass  # a q applies from the next step, whenever the pace takes it
+
+    def readers(self) -> bool:
+        return True  # nobody else to wait for
+
+    def finished(self) -> None:
+        pass
