@@ -21,32 +21,32 @@ from tac.errors import TacError
 
 #: word -> (the line ``tac --help`` shows, the modules that register the word's commands)
 COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "bag": ("record, play and reindex bags", ("tac_ros.bag_cli",)),
+    "bag": ("record, play and reindex bags", ("tac_tools.bag_cli",)),
     "bench": ("benchmarks that print figures", (
         "tac.coordinate.commands", "tac.data.commands", "tac.repair.commands",
-        "tac.runtime.commands", "tac_ros.bench_graph", "tac_ros.bench_startup",
-        "tac_ros.view.bench")),
+        "tac.runtime.commands", "tac_tools.bench_graph", "tac_tools.bench_startup",
+        "tac_tools.view.bench")),
     "data": ("make and inspect data sets (Algorithm 1)", ("tac.data.commands",)),
-    "demo": ("the main job: the graph in closed loop on one fault", ("tac_ros.demo",)),
+    "demo": ("the main job: the graph in closed loop on one fault", ("tac_tools.demo",)),
     "design": ("design the damping controllers", ("tac.design.commands",)),
     "evaluate": ("evaluate a TA model on held-out events", ("tac.learn.commands",)),
     "experiment": ("scripted experiments: paper, delay, faults", (
-        "tac.experiments.paper_commands", "tac_ros.experiment_delay",
-        "tac_ros.experiment_faults")),
-    "fault": ("inject a fault into a running plant", ("tac_ros.fault_cli",)),
+        "tac.experiments.paper_commands", "tac_tools.experiment_delay",
+        "tac_tools.experiment_faults")),
+    "fault": ("inject a fault into a running plant", ("tac_tools.fault_cli",)),
     "grid": ("check a case's grid", ("tac.grid.commands",)),
     "keys": ("signing keys of the graph", ("tac.runtime.commands",)),
-    "launch": ("start a graph of TAC nodes", ("tac_ros.launch_cli",)),
+    "launch": ("start a graph of TAC nodes", ("tac_tools.launch_cli",)),
     "mbc": ("the model-based baseline", ("tac.mbc.commands",)),
-    "nodes": ("list the packages and their executables", ("tac_ros.commands",)),
-    "param": ("get and set a running node's parameters", ("tac_ros.param_cli",)),
+    "nodes": ("list the packages and their executables", ("tac_tools.commands",)),
+    "param": ("get and set a running node's parameters", ("tac_tools.param_cli",)),
     "report": ("reports on the plant", ("tac.grid.commands",)),
-    "run": ("run a package's executable, as `ros2 run` does", ("tac_ros.commands",)),
-    "topic": ("list, echo and time topics", ("tac_ros.topic_cli",)),
+    "run": ("run a package's executable, as `ros2 run` does", ("tac_tools.commands",)),
+    "topic": ("list, echo and time topics", ("tac_tools.topic_cli",)),
     "train": ("train a Total-Action model (CV over a grid)", ("tac.learn.commands",)),
     "validate": ("validate the engines and the features", (
         "tac.experiments.feature_fidelity", "tac.grid.commands")),
-    "view": ("live view of the running graph (Foxglove)", ("tac_ros.view.cli",)),
+    "view": ("live view of the running graph (Foxglove)", ("tac_tools.view.cli",)),
 }
 
 

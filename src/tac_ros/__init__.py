@@ -1,1 +1,3 @@
-"""rclpy glue shared by the TAC nodes (the only place besides the node packages importing rclpy)."""
+"""rclpy glue the TAC nodes need (parameters, effects, messages, /diagnostics, lockstep wire,
+keys, QoS): with the node packages, the only place importing rclpy. The user tools built on the
+nodes are tac_tools."""

@@ -18,7 +18,7 @@ RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
 #: decisions: late joiners (a recorder, a dashboard) still get the last one.
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-#: the live view's subscriptions (tac_ros.view): best effort, so a busy viewer loses messages
+#: the live view's subscriptions (tac_tools.view): best effort, so a busy viewer loses messages
 #: instead of holding up a reliable publisher (a keep-all one, under lockstep, would wait for it)
 VIEW = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                   history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)

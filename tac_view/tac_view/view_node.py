@@ -1,6 +1,6 @@
 """`view` node: the live view. Serves every tac topic and /clock, unchanged (CDR), plus the
 decision summary and each DC's on/off, on a Foxglove WebSocket server (loopback by default).
-Logic: tac_ros.view.bridge.FoxgloveBridge."""
+Logic: tac_tools.view.bridge.FoxgloveBridge."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from rclpy.node import Node
 from tac_ros.diagnostics import Diagnostics
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import ViewParams
-from tac_ros.view.bridge import FoxgloveBridge, check_bind
+from tac_tools.view.bridge import FoxgloveBridge, check_bind
 
 
 class ViewNode(Node):

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from tac.errors import ArtifactError
-from tac_ros.bag import MCAP_MAGIC, flush_chunk, reindex
+from tac_tools.bag import MCAP_MAGIC, flush_chunk, reindex
 
 
 def _tac(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -115,7 +115,7 @@ def test_garbage_through_the_cli(tmp_path):
 @pytest.mark.ros
 def test_sigkilled_recorder_is_recovered(ros, tmp_path):
     from tac_msgs.msg import FaultEvent
-    from tac_ros.bag import FLUSH_PERIOD_S, decode, read_bag
+    from tac_tools.bag import FLUSH_PERIOD_S, decode, read_bag
 
     bag, rate_hz = tmp_path / "bag", 100.0
     pub = ros.node("source").create_publisher(FaultEvent, "/grid/events", 50)

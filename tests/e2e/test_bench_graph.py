@@ -4,7 +4,7 @@ flags and were dropped, and a wall-time span was missed by float rounding)."""
 
 from __future__ import annotations
 
-from tac_ros.bench_graph import bench
+from tac_tools.bench_graph import bench
 
 
 def test_bench_graph_latency_completes_every_event_on_kundur():

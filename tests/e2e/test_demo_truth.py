@@ -23,8 +23,8 @@ def _graph(tmp_path, repo, plant_over: dict):
 def test_a_dead_plant_is_named_with_its_code_and_last_lines(tmp_path, repo):
     from tac.errors import TacError
     from tac.grid import load_case
-    from tac_ros.demo import run_closed_loop
-    from tac_ros.graph import load_graph
+    from tac_tools.demo import run_closed_loop
+    from tac_tools.graph import load_graph
 
     g = _graph(tmp_path, repo, {"operating_condition": "NOPE"})
     with pytest.raises(TacError) as err:
@@ -39,8 +39,8 @@ def test_a_dead_plant_is_named_with_its_code_and_last_lines(tmp_path, repo):
 def test_a_real_timeout_says_so(tmp_path, repo):
     from tac.errors import TacError
     from tac.grid import load_case
-    from tac_ros.demo import run_closed_loop
-    from tac_ros.graph import load_graph
+    from tac_tools.demo import run_closed_loop
+    from tac_tools.graph import load_graph
 
     g = _graph(tmp_path, repo, {"wait_for_graph_s": 60.0})  # waits for agents that never come
     with pytest.raises(TacError, match=r"did not reach the horizon in 8s \(timed out\)"):

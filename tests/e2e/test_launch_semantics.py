@@ -75,7 +75,7 @@ def _plant(repo, over):
 
 # -- the graph file --------------------------------------------------------------------------
 def test_graph_defaults_and_respawn_rules(tmp_path, repo):
-    from tac_ros.graph import load_graph, processes
+    from tac_tools.graph import load_graph, processes
 
     g = tmp_path / "g.yaml"
     g.write_text("case: kundur\nkeys: auto\nnodes:" + _plant(repo, "horizon_s: 1.0")
@@ -174,8 +174,8 @@ STATES = {  # grid_sim parameters, the log line that says the state is reached, 
 @pytest.mark.andes
 @pytest.mark.parametrize("state", list(STATES))
 def test_a_node_stops_cleanly_on_sigint_and_sigterm(state):
-    from tac_ros.launch import NodeProcess, resolve
     from tac_ros.workspace import ros_env
+    from tac_tools.launch import NodeProcess, resolve
 
     params, line, after = STATES[state]
     exe = resolve(NodeProcess("tac_grid_sim", "grid_sim"), ros_env())  # what `tac run` execs

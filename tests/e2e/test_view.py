@@ -1,5 +1,5 @@
 """`tac view` during a short Kundur run, seen through a Foxglove-protocol client of our own
-(tac_ros.view.client: `websockets` + mcap-ros2-support's decoder, not the SDK): server info,
+(tac_tools.view.client: `websockets` + mcap-ros2-support's decoder, not the SDK): server info,
 the advertised channels with their schemas, subscriptions and decoded messages (a PMU sample,
 the plant's energy, the decision and its summary); a client that drops its connection without a
 close does not stop the view; a non-loopback bind is refused."""
@@ -59,7 +59,7 @@ WANTED = ["/grid/pmu/pmu1", "/grid/energy", "/coordinator/decision", "/tac_view/
 
 
 def test_a_foxglove_client_sees_the_run(tmp_path, repo):
-    from tac_ros.view.client import FoxgloveClient
+    from tac_tools.view.client import FoxgloveClient
 
     port = _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "tac.cli", "launch",

@@ -22,7 +22,7 @@ def test_record_then_read_and_replay(ros, tmp_path):
     from rosbags.rosbag2 import Reader
 
     from tac_msgs.msg import FaultEvent
-    from tac_ros.bag import BagPlayer, BagRecorder, decode, read_bag
+    from tac_tools.bag import BagPlayer, BagRecorder, decode, read_bag
 
     src = ros.node("source")
     pub = src.create_publisher(FaultEvent, "/grid/events", 50)
@@ -67,7 +67,7 @@ def test_the_plants_best_effort_pmu_batches_are_recorded(ros, tmp_path):
     or it would never match the plant's publisher."""
     from tac_msgs.msg import PmuBatch
     from tac_ros import qos
-    from tac_ros.bag import BagRecorder, decode, read_bag
+    from tac_tools.bag import BagRecorder, decode, read_bag
 
     src = ros.node("plant_like")
     pub = src.create_publisher(PmuBatch, "/grid/pmu_batch", qos.PMU)

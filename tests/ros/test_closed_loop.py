@@ -12,8 +12,8 @@ HORIZON = 8.0
 
 
 def _graph(ros, repo, extra):
-    from tac_ros.graph import load_graph
-    from tac_ros.inprocess import build_nodes
+    from tac_tools.graph import load_graph
+    from tac_tools.inprocess import build_nodes
 
     spec = load_graph(repo / "config" / "graph" / "kundur.yaml")
     base = {"grid_sim": {"real_time_factor": 0.5, "horizon_s": HORIZON, "fault_bus": 8}}
@@ -70,8 +70,8 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
     from rclpy.parameter import Parameter
 
     from tac_coordinator.coordinator_node import CoordinatorNode
-    from tac_ros.bag import BagPlayer, BagRecorder, read_bag
-    from tac_ros.testing import RosHarness
+    from tac_tools.bag import BagPlayer, BagRecorder, read_bag
+    from tac_tools.testing import RosHarness
 
     live = RosHarness()  # one thread: a multi-threaded executor thrashes on 2 cores, and the
     try:  # coordinator then heard the agents too late (all excluded: q = 0) once in CI

@@ -10,8 +10,8 @@ from tac.learn.artifact import load_model, save_model
 from tac.learn.data import DELAY_FEATURE
 from tac.learn.models import StructuredNet
 from tac.learn.scaling import Scaler
-from tac_ros.testing import inject_fault, wait_for_decision
 from tac_ros.workspace import repo_root
+from tac_tools.testing import inject_fault, wait_for_decision
 
 
 @pytest.fixture(scope="module")

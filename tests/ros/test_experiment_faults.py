@@ -13,7 +13,7 @@ pytestmark = pytest.mark.ros
 
 
 def test_short_fault_campaign_on_kundur(tmp_path, capsys, monkeypatch):
-    from tac_ros.experiment_faults import run
+    from tac_tools.experiment_faults import run
 
     cfg = tmp_path / "faults.yaml"
     cfg.write_text("case: kundur\ngraph: config/graph/kundur.yaml\nocs: [OC2]\nfaults: [8]\n"

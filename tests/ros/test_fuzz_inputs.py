@@ -276,7 +276,7 @@ class Fuzzed:
 
     def decide(self, bus: int = 8) -> object:
         """A real fault (now), its decision, every agent applying it, the plant switching."""
-        from tac_ros.testing import inject_fault
+        from tac_tools.testing import inject_fault
 
         before = self.coord.last_decision
         # a second apart: the coordinator needs pre-fault frames for the steady-state flows
@@ -301,7 +301,7 @@ class Fuzzed:
 
 @pytest.fixture(scope="module")
 def g():
-    from tac_ros.testing import RosHarness, build_graph, require_ros
+    from tac_tools.testing import RosHarness, build_graph, require_ros
 
     require_ros()
     h = RosHarness()  # the EventsExecutor (see RosHarness: a slow machine)

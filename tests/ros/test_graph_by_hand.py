@@ -10,8 +10,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
 
 def _build(h, graph, extra, namespace=""):
-    from tac_ros.graph import load_graph
-    from tac_ros.inprocess import build_nodes
+    from tac_tools.graph import load_graph
+    from tac_tools.inprocess import build_nodes
 
     spec = load_graph(graph)
     if namespace:
@@ -136,7 +136,7 @@ def test_a_restarted_coordinator_resumes_decision_ids_and_its_commands_are_accep
     """The coordinator dies after a decision and is started again (no state): its decision ids
     resume after the highest one the DCs report, so the agents accept its next decision instead
     of refusing it as a replay of an older id."""
-    from tac_ros.testing import rebuild_node
+    from tac_tools.testing import rebuild_node
 
     graph = repo / "config" / "graph" / "kundur.yaml"
     extra = {"grid_sim": {"real_time_factor": 1.0, "horizon_s": 12.0, "fault_bus": 8}}

@@ -45,7 +45,7 @@ def _run_once(tamper=None, timeout_s: float = 30.0):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tac_ros.convert import to_seconds
-    from tac_ros.testing import RosHarness, build_graph, require_ros
+    from tac_tools.testing import RosHarness, build_graph, require_ros
 
     require_ros()
     extra = {k: {"lockstep": True} for k in ("grid_sim", "supervisor", "coordinator",

@@ -1,7 +1,7 @@
-"""The README's pytest example, as a user would write it: the `tac_ros` plugin's fixtures on the
+"""The README's pytest example, as a user would write it: the `tac_tools` plugin's fixtures on the
 Kundur graph, a fault injected by hand, the coordinator's decision asserted."""
 
-from tac_ros.testing import inject_fault, wait_for_decision
+from tac_tools.testing import inject_fault, wait_for_decision
 
 
 def test_a_fault_at_bus_8_gets_a_decision(tac_graph):

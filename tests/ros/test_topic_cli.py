@@ -51,7 +51,7 @@ def _tac(*args, timeout=60):
 
 
 def test_yaml_is_field_by_field_as_ros2_prints_it():
-    from tac_ros.topic_cli import message_to_yaml
+    from tac_tools.topic_cli import message_to_yaml
 
     text = message_to_yaml(_sample(3))
     assert text.startswith("header:\n  stamp:\n    sec: 3\n    nanosec: 500000000\n"

@@ -3,7 +3,7 @@ last /diagnostics report of the run, per PMU per sim second."""
 
 import math
 
-from tac_ros.bench_graph import supervisor_fps
+from tac_tools.bench_graph import supervisor_fps
 
 
 def test_the_rate_is_taken_between_the_first_and_last_report_of_the_run():
@@ -27,7 +27,7 @@ def test_cpu_per_node_is_read_from_proc_and_agents_are_summed():
     import time
     from types import SimpleNamespace
 
-    from tac_ros.bench_graph import cpu_cores, cpu_line, node_cpu
+    from tac_tools.bench_graph import cpu_cores, cpu_line, node_cpu
 
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     idle = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])

@@ -60,7 +60,7 @@ def _imported_after(argv: list[str]) -> set[str]:
 
 def test_tac_help_imports_nothing_heavy():
     mods = _imported_after(["--help"])
-    assert not mods & {*HEAVY, "numpy", "rclpy", "tac_ros"}, sorted(mods)
+    assert not mods & {*HEAVY, "numpy", "rclpy", "tac_ros", "tac_tools"}, sorted(mods)
 
 
 @pytest.mark.parametrize("argv", [["topic", "list", "--help"], ["topic", "echo", "--help"],

@@ -10,8 +10,8 @@ import yaml
 from tac.grid.case import load_case
 from tac.latency import parse_config
 from tac.runtime.switch_delay import SwitchDelay
-from tac_ros.experiment_delay import DelayExperiment
 from tac_ros.params import latency
+from tac_tools.experiment_delay import DelayExperiment
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -1,4 +1,4 @@
-"""Key provisioning for graphs (tac_ros.graph, `tac keys init`): the coordinator gets the private
+"""Key provisioning for graphs (tac_tools.graph, `tac keys init`): the coordinator gets the private
 key, every agent the public one; `keys: auto` makes a pair per run; a graph without keys refuses
 to start, naming its file, unless it says `insecure: true`."""
 
@@ -9,7 +9,7 @@ import os
 import pytest
 
 from tac.errors import ConfigError
-from tac_ros.graph import expand, load_graph
+from tac_tools.graph import expand, load_graph
 
 NODES = """nodes:
   - {package: tac_grid_sim, executable: grid_sim, params: config/nodes/kundur.yaml}

@@ -1,7 +1,7 @@
 """The launcher's failure summary lists nodes in the graph's order, whatever order two nodes
 killed at once exited in (each node's own exits in the order they came)."""
 
-from tac_ros.launch import NodeProcess, ProcessGroup
+from tac_tools.launch import NodeProcess, ProcessGroup
 
 
 def test_failures_are_in_graph_order():
@@ -18,7 +18,7 @@ def test_the_plant_graph_ready_line_is_timed_once(monkeypatch, capsys):
     and only for the plant's line (an agent echoing the words does not count)."""
     import sys
 
-    import tac_ros.launch as launch
+    import tac_tools.launch as launch
 
     script = ("import time; print('up', flush=True); time.sleep(0.3); "
               "print('[INFO] [grid_sim]: graph ready: all agents heard', flush=True); "

@@ -60,7 +60,7 @@ def test_param_set_passes_text_to_a_string_parameter():
     the text goes as it is, not as the float YAML would make of it."""
     from rcl_interfaces.msg import ParameterType
 
-    from tac_ros.param_cli import coerce
+    from tac_tools.param_cli import coerce
 
     assert coerce("0.8", ParameterType.PARAMETER_STRING) == "0.8"
     assert coerce("{kind: fixed, value: 0.2}", ParameterType.PARAMETER_STRING).startswith("{")

@@ -13,8 +13,8 @@ import pytest
 from tac.energy import oscillation_energy
 from tac.errors import ConfigError
 from tac.runtime.energy_live import LiveEnergy
-from tac_ros.view.bridge import check_bind
-from tac_ros.view.derived import dc_on_off, decision_summary
+from tac_tools.view.bridge import check_bind
+from tac_tools.view.derived import dc_on_off, decision_summary
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "127.0.0.2", "::1", "localhost"])
@@ -92,12 +92,12 @@ def test_live_energy_is_eq1_normalised_at_the_clearing():
 @pytest.mark.parametrize("case_id", ["kundur", "wecc179"])
 def test_shipped_layout_is_current_and_reads_the_graphs_topics(repo, case_id):
     from tac.grid import load_case
-    from tac_ros.view.layout import layout_path, render, selected_pmus
+    from tac_tools.view.layout import layout_path, render, selected_pmus
 
     case = load_case(case_id, check_network=False)
     path = layout_path(case_id)
     assert path == repo / "config" / "foxglove" / f"{case_id}.json"
-    assert path.read_text() == render(case), "regenerate: python -m tac_ros.view.layout"
+    assert path.read_text() == render(case), "regenerate: python -m tac_tools.view.layout"
     doc = json.loads(path.read_text())
     cfg = doc["configById"]
     freq = [p["value"] for p in cfg["Plot!frequencies"]["paths"]]
@@ -121,7 +121,7 @@ def test_schemas_decode_rclpy_cdr_with_an_independent_reader():
     from rclpy.serialization import serialize_message
 
     from tac_msgs.msg import PlantEnergy, PmuFrame
-    from tac_ros.view.schemas import SEPARATOR, ros2msg_schema
+    from tac_tools.view.schemas import SEPARATOR, ros2msg_schema
 
     text = ros2msg_schema("tac_msgs/msg/PmuFrame")
     assert text.count(SEPARATOR) == 2

@@ -23,7 +23,7 @@ INJECT_FAULT = "grid/inject_fault"
 LOCKSTEP_TICK = "grid/lockstep/tick"
 LOCKSTEP_ACK = "grid/lockstep/ack"
 AGENTS = "ibr"  #: agents' namespace (relative to the graph's)
-#: the live view's derived channels (Foxglove only, not ROS topics: tac_ros.view)
+#: the live view's derived channels (Foxglove only, not ROS topics: tac_tools.view)
 VIEW_DECISION = "/tac_view/decision"
 
 

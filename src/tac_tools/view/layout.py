@@ -3,7 +3,7 @@ PMU placement and DCs. Every panel reads real topics of the graph (what a bag re
 one layout serves a live connection to `tac view` and a recorded bag; only the decision-summary
 panel reads a channel of the view's own (empty when a bag is opened).
 
-    python -m tac_ros.view.layout            # rewrite config/foxglove/*.json from the cases
+    python -m tac_tools.view.layout            # rewrite config/foxglove/*.json from the cases
 
 Format: the layout JSON that the Foxglove app imports and exports (``configById`` + a
 ``layout`` tree of splits).

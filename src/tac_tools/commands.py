@@ -15,7 +15,7 @@ def _use_workspace_env() -> dict[str, str]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from tac_ros.ament import resolve_executable
+    from tac_tools.ament import resolve_executable
 
     env = _use_workspace_env()
     exe = resolve_executable(args.package, args.executable)
@@ -25,7 +25,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _nodes(args: argparse.Namespace) -> int:
-    from tac_ros.ament import packages
+    from tac_tools.ament import packages
 
     _use_workspace_env()
     found = packages(args.prefix)

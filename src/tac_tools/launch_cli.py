@@ -1,6 +1,6 @@
 """`tac launch <graph.yaml>`: the graph as separate processes (default) or in one process.
 
-Separate processes follow ros2 launch semantics (tac_ros.launch): a node's exit is logged and the
+Separate processes follow ros2 launch semantics (tac_tools.launch): a node's exit is logged and the
 others go on, unless it is required (the plant by default); ``respawn`` nodes are restarted. The
 graph stops on Ctrl-C or SIGTERM, at ``--duration``, when a required node exits or when no node
 is left. Exit status 0 when every node stopped cleanly, 1 when any failed (even if tolerated).
@@ -12,9 +12,9 @@ import argparse
 import os
 import time
 
-from tac_ros.graph import load_graph, processes
-from tac_ros.launch import ProcessGroup, say
 from tac_ros.workspace import ros_env
+from tac_tools.graph import load_graph, processes
+from tac_tools.launch import ProcessGroup, say
 
 POLL_S = 0.1
 
@@ -56,8 +56,8 @@ def _single(spec, args) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from tac_ros.inprocess import build_nodes
     from tac_ros.node import StopOnSignal
+    from tac_tools.inprocess import build_nodes
 
     stop = StopOnSignal()  # KeyboardInterrupt while building, then a flag the loop checks
     ctx = rclpy.Context()

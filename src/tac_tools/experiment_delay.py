@@ -46,9 +46,9 @@ def run(args: argparse.Namespace) -> int:
 
     from tac.experiments.compare import counterfactuals
     from tac.grid import Fault, load_case
-    from tac_ros.demo import plant_engine, run_closed_loop
-    from tac_ros.graph import load_graph
     from tac_ros.params import latency
+    from tac_tools.demo import plant_engine, run_closed_loop
+    from tac_tools.graph import load_graph
 
     root = repo_root()
     cfg_path = Path(args.config)

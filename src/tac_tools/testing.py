@@ -1,11 +1,11 @@
-"""Test utilities for TAC graphs in one process (also the ``tac_ros`` pytest plugin's fixtures).
+"""Test utilities for TAC graphs in one process (also the ``tac_tools`` pytest plugin's fixtures).
 
 A :class:`RosHarness` is an rclpy Context of its own with an executor; :func:`build_graph` puts a
 graph file's nodes in it, :func:`inject_fault` calls the plant's InjectFault service and
 :func:`wait_for_decision` spins until the coordinator has decided. rclpy is imported only when
 one of them is used, so importing this module needs no built workspace.
 
-    from tac_ros.testing import RosHarness, build_graph, inject_fault, wait_for_decision
+    from tac_tools.testing import RosHarness, build_graph, inject_fault, wait_for_decision
 
     with RosHarness(multithreaded=True) as h:
         nodes = build_graph(h, "kundur", extra={"grid_sim": {"fault_bus": 0}})
@@ -153,8 +153,8 @@ def build_graph(harness: RosHarness, graph: str | Path, extra: Mapping[str, Mapp
 
     ``extra`` {executable: {param: value}} overrides parameters on top of the graph file's;
     ``namespace`` replaces the file's."""
-    from tac_ros.graph import load_graph
-    from tac_ros.inprocess import build_nodes
+    from tac_tools.graph import load_graph
+    from tac_tools.inprocess import build_nodes
 
     spec = load_graph(graph_path(graph))
     if namespace:
@@ -167,8 +167,8 @@ def build_graph(harness: RosHarness, graph: str | Path, extra: Mapping[str, Mapp
 def rebuild_node(harness: RosHarness, graph: str | Path, dead, extra=None):
     """A node of the graph like ``dead`` (killed with :meth:`RosHarness.kill`), built anew with
     its parameters (keys included) and none of its state, added to ``harness``: a restart."""
-    from tac_ros.graph import load_graph
-    from tac_ros.inprocess import build_nodes
+    from tac_tools.graph import load_graph
+    from tac_tools.inprocess import build_nodes
 
     spec = load_graph(graph_path(graph))
     exe = dead.get_name()

@@ -16,7 +16,7 @@ def _record(args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from tac_ros.bag import FLUSH_PERIOD_S, BagRecorder
+    from tac_tools.bag import FLUSH_PERIOD_S, BagRecorder
 
     rclpy.init()
     node = rclpy.create_node("tac_bag_recorder", parameter_overrides=[
@@ -47,7 +47,7 @@ def _play(args: argparse.Namespace) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from tac_ros.bag import BagPlayer, read_bag
+    from tac_tools.bag import BagPlayer, read_bag
 
     msgs = read_bag(args.bag, args.topics or None)
     rclpy.init()
@@ -70,7 +70,7 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def _reindex(args: argparse.Namespace) -> int:
-    from tac_ros.bag import reindex
+    from tac_tools.bag import reindex
 
     r = reindex(args.bag)
     total = sum(r.counts.values())

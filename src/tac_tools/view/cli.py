@@ -7,14 +7,14 @@ import argparse
 import os
 from pathlib import Path
 
-from tac_ros.view.bridge import check_bind, url
+from tac_tools.view.bridge import check_bind, url
 
 
 def view_args(args: argparse.Namespace) -> tuple[list[str], str]:
     """The node's ROS arguments for the command line, and the layout file to suggest."""
     from tac.runtime.topics import join
-    from tac_ros.graph import _path, clock_remap, load_graph
-    from tac_ros.view.layout import layout_path
+    from tac_tools.graph import _path, clock_remap, load_graph
+    from tac_tools.view.layout import layout_path
 
     ros = ["--ros-args"]
     case = "kundur"
@@ -42,8 +42,8 @@ def connect_hint(address: str, layout: Path) -> str:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from tac_ros.ament import resolve_executable
     from tac_ros.workspace import ros_env
+    from tac_tools.ament import resolve_executable
 
     check_bind(args.host, args.allow_remote)
     ros, layout = view_args(args)

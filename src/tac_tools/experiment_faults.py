@@ -6,7 +6,7 @@ loss, loss bursts, clock skew, NaN storms, an agent killed before the fault, the
 restarted mid-run, the coordinator restarted before the fault. A killed node leaves the executor
 and falls silent (no callbacks, nothing published), as a dead process is to its peers; a
 restarted one is built anew from the same parameters, with none of its state (see
-:meth:`tac_ros.testing.RosHarness.kill`).
+:meth:`tac_tools.testing.RosHarness.kill`).
 
 Per scenario the report gives: the share of decisions equal to the unimpaired one, the Total
 Action against the unimpaired closed loop and against no DC (never worse than no DC is the bar),
@@ -102,7 +102,7 @@ def pmu_impairments(kind: str, pmu_ids: list[str], seed: int) -> dict:
 def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon: float, seed: int,
               lockstep_timeout: float, timeout: float, victim: str = "") -> dict:
     """One closed-loop run in one process, lockstep; what the campaign tabulates."""
-    from tac_ros.testing import RosHarness, build_graph, rebuild_node
+    from tac_tools.testing import RosHarness, build_graph, rebuild_node
 
     tmp = Path(tempfile.mkdtemp(prefix="tac-faults-"))
     pmu_cfg = ""
@@ -204,7 +204,7 @@ def summarise(rows: list[dict], ref: dict, nodc: dict) -> list[dict]:
 def run(args: argparse.Namespace) -> int:
     from tac.grid import load_case
     from tac.grid.batch.run import plant_cache
-    from tac_ros.graph import load_graph
+    from tac_tools.graph import load_graph
 
     root = repo_root()
     cfg_path = Path(args.config)
@@ -247,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _runs(graph: Path, spec, case, cfg: FaultCampaign, events, scenarios):
-    from tac_ros.demo import plant_engine
+    from tac_tools.demo import plant_engine
 
     rows: list[dict] = []
     ref: dict = {}

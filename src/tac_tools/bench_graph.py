@@ -31,8 +31,8 @@ import numpy as np
 
 from tac.errors import ArtifactError
 from tac.runtime.run_result import RunResult
-from tac_ros.launch import NodeProcess, ProcessGroup
 from tac_ros.workspace import repo_root, ros_env
+from tac_tools.launch import NodeProcess, ProcessGroup
 
 
 def _frames_for(y0, tie, gens, ref):
@@ -183,8 +183,8 @@ def graph_rtf(graph: Path, horizon: float, timeout: float, pace: float = 1.0,
     from tac_msgs.msg import PmuBatch, PmuSample
     from tac_ros import qos
     from tac_ros.convert import to_seconds
-    from tac_ros.graph import load_graph, processes
     from tac_ros.node import make_executor
+    from tac_tools.graph import load_graph, processes
 
     spec = load_graph(graph)
     out = Path(tempfile.mkdtemp(prefix="tac-bench-graph-")) / "run"

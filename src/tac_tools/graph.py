@@ -11,7 +11,7 @@
 Relative paths are relative to the repository root. Overrides win over the params file, whose
 sections are resolved for each node's full name (an agent: ``<ns>/ibr/<dc>/ibr_agent``) as rcl
 does. A node whose case differs from the graph's is refused.
-Per node, as in ros2 launch (tac_ros.launch): ``required`` (its exit stops the graph; default
+Per node, as in ros2 launch (tac_tools.launch): ``required`` (its exit stops the graph; default
 true for the plant, grid_sim, false otherwise), ``respawn`` and ``respawn_delay`` (seconds).
 
 Authenticated commands (tac.runtime.auth): a graph with a coordinator or agents names its key
@@ -38,9 +38,9 @@ from tac.config import parse_config, read_yaml
 from tac.errors import ConfigError
 from tac.runtime import topics
 from tac.runtime.topics import join
-from tac_ros.launch import NodeProcess
 from tac_ros.params import PARAMS_BY_EXECUTABLE, load_params_file, params_file_values, validate
 from tac_ros.workspace import repo_root
+from tac_tools.launch import NodeProcess
 
 PLANT_EXECUTABLES = {"grid_sim"}  #: required unless the graph says otherwise
 

@@ -19,9 +19,9 @@ import numpy as np
 
 from tac.errors import ArtifactError, TacError
 from tac.runtime.run_result import RunResult
-from tac_ros.graph import load_graph, processes
-from tac_ros.launch import ProcessGroup
 from tac_ros.workspace import repo_root, ros_env
+from tac_tools.graph import load_graph, processes
+from tac_tools.launch import ProcessGroup
 
 
 def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: float
@@ -31,7 +31,7 @@ def _record_until(result_json: Path, bag: Path, group: ProcessGroup, timeout: fl
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from tac_ros.bag import BagRecorder
+    from tac_tools.bag import BagRecorder
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -81,7 +81,7 @@ def plant_engine(spec) -> str:
 
 def with_view(spec, port: int):
     """The graph with the live view (tac_view view on ``port``) added, unless it has one."""
-    from tac_ros.graph import GraphNode
+    from tac_tools.graph import GraphNode
 
     if any(n.executable == "view" for n in spec.nodes):
         return spec
@@ -135,7 +135,7 @@ def run_closed_loop(spec, graph: Path, case, out: Path, fault_bus: int, horizon:
 
 
 def last_decision(bag: Path):
-    from tac_ros.bag import decode, read_bag
+    from tac_tools.bag import decode, read_bag
 
     msgs = [m for m in read_bag(bag) if m.topic == "/coordinator/decision"]
     return decode(msgs[-1]) if msgs else None
@@ -162,9 +162,9 @@ def run(args: argparse.Namespace) -> int:
           f"cleared after {case.spec.t_clear - case.spec.t_fault:.3f}s), horizon {args.horizon}s,"
           f" graph {graph.relative_to(root) if graph.is_relative_to(root) else graph}")
     if args.view:
-        from tac_ros.view.bridge import url
-        from tac_ros.view.cli import connect_hint
-        from tac_ros.view.layout import layout_path
+        from tac_tools.view.bridge import url
+        from tac_tools.view.cli import connect_hint
+        from tac_tools.view.layout import layout_path
 
         spec = with_view(spec, args.view_port)
         print(connect_hint(url("127.0.0.1", args.view_port), layout_path(case.case_id)),

@@ -72,7 +72,7 @@ class NodeProcess:
 
 def resolve(node: NodeProcess, env: dict[str, str]) -> str:
     """The node's executable in the ament index of `env` (ament_index reads os.environ)."""
-    from tac_ros.ament import resolve_executable
+    from tac_tools.ament import resolve_executable
 
     saved = os.environ.get("AMENT_PREFIX_PATH")
     os.environ["AMENT_PREFIX_PATH"] = env.get("AMENT_PREFIX_PATH", "")

@@ -123,8 +123,8 @@ class FoxgloveBridge:
         a client (:meth:`sync`)."""
         import foxglove
 
-        from tac_ros.bag import message_class
-        from tac_ros.view.schemas import ros2msg_schema
+        from tac_tools.bag import message_class
+        from tac_tools.view.schemas import ros2msg_schema
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self.channels or not self._wanted(name) or len(types) != 1:
@@ -203,7 +203,7 @@ class FoxgloveBridge:
 
     def _on_decision(self, ch, data: bytes) -> None:
         from tac_msgs.msg import CoordinationDecision
-        from tac_ros.view.derived import decision_summary
+        from tac_tools.view.derived import decision_summary
 
         self._forward(ch, data)
         self._latest[ch.id()] = data
@@ -219,7 +219,7 @@ class FoxgloveBridge:
 
     def _on_status(self, ch, dc: str, data: bytes) -> None:
         from tac_msgs.msg import DcStatus
-        from tac_ros.view.derived import dc_on_off
+        from tac_tools.view.derived import dc_on_off
 
         self._forward(ch, data)
         msg = self._decode(ch.topic(), data, DcStatus)
@@ -255,7 +255,7 @@ class FoxgloveBridge:
 
 
 def _json_schema(kind: str):
-    from tac_ros.view.derived import DC_SCHEMA, DECISION_SCHEMA
+    from tac_tools.view.derived import DC_SCHEMA, DECISION_SCHEMA
 
     return DECISION_SCHEMA if kind == "decision" else DC_SCHEMA
 

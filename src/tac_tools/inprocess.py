@@ -7,7 +7,7 @@ import importlib
 
 from rclpy.parameter import Parameter
 
-from tac_ros.graph import GraphSpec, clock_remap, expand, use_sim_time
+from tac_tools.graph import GraphSpec, clock_remap, expand, use_sim_time
 
 
 def node_class(package: str, executable: str):

@@ -1,9 +1,9 @@
-"""The ``tac_ros`` pytest plugin (entry point ``pytest11``): in-process ROS fixtures for tests of
-TAC graphs and nodes. Installed with the ``tac`` package; ``-p no:tac_ros`` turns it off.
+"""The ``tac_tools`` pytest plugin (entry point ``pytest11``): in-process ROS fixtures for tests of
+TAC graphs and nodes. Installed with the ``tac`` package; ``-p no:tac_tools`` turns it off.
 
-Fixtures: ``ros`` (a :class:`~tac_ros.testing.RosHarness`, single-threaded executor), ``ros_mt``
+Fixtures: ``ros`` (a :class:`~tac_tools.testing.RosHarness`, single-threaded executor), ``ros_mt``
 (multi-threaded), ``tac_graph`` (a factory: ``tac_graph("kundur", extra={...})`` builds a graph
-in a fresh harness, a :class:`~tac_ros.testing.TacGraph`, closed at teardown; a graph with
+in a fresh harness, a :class:`~tac_tools.testing.TacGraph`, closed at teardown; a graph with
 ``keys: auto`` gets a key pair of its own), ``tac_keys`` (a coordinator key pair in the test's
 tmp_path, for nodes built by hand: ``signing_key`` / ``verify_key``). The graph's
 harness is single-threaded unless ``multithreaded=True``: rclpy's MultiThreadedExecutor, spun
@@ -23,7 +23,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from tac_ros.testing import RosHarness, TacGraph, build_graph, graph_path, require_ros
+from tac_tools.testing import RosHarness, TacGraph, build_graph, graph_path, require_ros
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -33,7 +33,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_report_header(config: pytest.Config) -> str:
-    return (f"tac_ros: ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, "
+    return (f"tac_tools: ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}")
 
 
@@ -73,7 +73,7 @@ def tac_graph():
     built: list[TacGraph] = []
 
     def make(graph, extra=None, namespace: str = "", multithreaded: bool = False) -> TacGraph:
-        from tac_ros.graph import load_graph
+        from tac_tools.graph import load_graph
 
         h = RosHarness(multithreaded=multithreaded)
         g = TacGraph(h, {}, namespace or load_graph(graph_path(graph)).namespace)

@@ -1,5 +1,5 @@
 """`tac bench view`: what the live view costs. The case's graph as processes, three times: without
-the view, with it and no client, with it and a client (tac_ros.view.client) subscribed to every
+the view, with it and no client, with it and a client (tac_tools.view.client) subscribed to every
 channel. Per run: the plant's real-time factor (its own figure), each process's CPU over the
 stepping (from the first /clock to the horizon, psutil), the view's share, and the messages per
 second the client received, and this process's CPU (the client's and a /clock subscriber's)."""
@@ -35,7 +35,7 @@ class _Client(threading.Thread):
         self.url, self.stop, self.count, self.t_first = url, threading.Event(), 0, None
 
     def run(self) -> None:
-        from tac_ros.view.client import FoxgloveClient
+        from tac_tools.view.client import FoxgloveClient
 
         c = FoxgloveClient(self.url).connect(retry_s=120.0)
         subscribed: set[int] = set()
@@ -56,11 +56,11 @@ def one_run(graph: Path, mode: str, horizon: float, rtf: float, timeout: float) 
 
     from tac.runtime import topics
     from tac_ros import qos
-    from tac_ros.demo import with_view
-    from tac_ros.graph import load_graph, processes
-    from tac_ros.launch import ProcessGroup
     from tac_ros.node import make_executor
     from tac_ros.workspace import ros_env
+    from tac_tools.demo import with_view
+    from tac_tools.graph import load_graph, processes
+    from tac_tools.launch import ProcessGroup
 
     spec = load_graph(graph)
     port = _free_port()
