@@ -21,6 +21,7 @@ set -euo pipefail
 readonly PERIOD_US=10000
 readonly QUOTA_MIN_US=1000     # the kernel refuses a quota below 1 ms (cpu.max and cfs_quota_us)
 readonly PERIOD_MAX_US=1000000 # nor a period above 1 s
+readonly LEFTOVER_GRACE_S=2     # what the command left running may exit on its own this long
 # the fixed workload: each worker's unthrottled time aims at this many seconds (see calibrate)
 readonly WORK_TARGET_US=300000
 
@@ -109,7 +110,13 @@ cleanup() {
         say "warning: exiting while the command (pid $CMD_PID) still runs; leaving $CG in place"
         return 0
     fi
-    local pids tries=0 said=
+    local pids tries=0 said= wait
+    # what exits on its own once the command has (multiprocessing's resource tracker, say) is
+    # given LEFTOVER_GRACE_S first: only what is still there then is the command's leftover
+    for ((wait = 0; wait < LEFTOVER_GRACE_S * 10; wait++)); do
+        [ -n "$(cgroup_pids)" ] || break
+        sleep 0.1
+    done
     while :; do
         pids=$(cgroup_pids)
         [ -n "$pids" ] || break
