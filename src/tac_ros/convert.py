@@ -6,9 +6,9 @@ import math
 
 from builtin_interfaces.msg import Time
 
+from tac.runtime.clock import stamp_s
 
-def to_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+to_seconds = stamp_s  #: a builtin_interfaces/Time in seconds (tac.runtime.clock.stamp_s)
 
 
 def to_stamp(t: float) -> Time:

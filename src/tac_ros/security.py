@@ -9,8 +9,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from tac.errors import ConfigError
-from tac.runtime.auth import CommandVerifier, Signer, load_public_key, load_signer
-from tac.runtime.clock import stamp_ns
+from tac.runtime.auth import CommandVerifier, Signer, load_public_key, load_signer, stamp_ns
 
 
 def _no_key(node, param: str) -> ConfigError:
@@ -78,7 +77,7 @@ def sign_command(signer: Signer | None, msg) -> None:
         return
     msg.key_id = signer.key_id
     msg.signature = signer.sign_command(msg.decision_id, msg.dc_id, msg.q,
-                                        stamp_ns(msg.header.stamp))
+                                        stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))
 
 
 def sign_decision(signer: Signer | None, msg) -> None:
@@ -87,4 +86,4 @@ def sign_decision(signer: Signer | None, msg) -> None:
         return
     msg.key_id = signer.key_id
     msg.signature = signer.sign_decision(msg.decision_id, msg.event_id, list(msg.dc_ids),
-                                         list(msg.q), stamp_ns(msg.header.stamp))
+                                         list(msg.q), stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))

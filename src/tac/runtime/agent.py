@@ -13,8 +13,8 @@ import numpy as np
 from tac.latency import DelayQueue, Latency
 from tac.runtime import message_checks as checks
 from tac.runtime import topics
-from tac.runtime.auth import CommandVerifier
-from tac.runtime.clock import clock_mismatch, stamp_ns, stamp_s, to_ns
+from tac.runtime.auth import CommandVerifier, stamp_ns
+from tac.runtime.clock import clock_mismatch, stamp_s, to_ns
 from tac.runtime.effects import After, ClockMismatch, Dropped, Level, Log, Publish, Refused
 from tac.runtime.lockstep import NO_DUE, TOL
 
@@ -139,7 +139,7 @@ class AgentApp:
         why = clock_mismatch(stamp, now)
         if why is not None:
             return [ClockMismatch(topic, why)]
-        why = c.authenticate(msg.dc_id, msg.decision_id, msg.q, stamp_ns(msg.header.stamp),
+        why = c.authenticate(msg.dc_id, msg.decision_id, msg.q, stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec),
                              msg.key_id, bytes(msg.signature), to_ns(now))
         if why is not None:  # not the coordinator's, or not now: never queued
             return [Refused(topic, why)]

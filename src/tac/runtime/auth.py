@@ -57,12 +57,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tac.errors import ConfigError
+from tac.runtime.clock import NS
 
 DEFAULT_WINDOW_S = 2.0  #: sim s a command's stamp may be off the agent's clock, either way
 PRIVATE_NAME, PUBLIC_NAME = "coordinator.key", "coordinator.pub"
 _CMD_TAG = b"TAC1/SwitchCommand\0"
 _DECISION_TAG = b"TAC1/CoordinationDecision\0"
-NS = 1_000_000_000
 
 
 class KeyFileError(ConfigError):

@@ -29,11 +29,6 @@ def stamp_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def stamp_ns(stamp) -> int:
-    """A stamp in integer nanoseconds (what signatures cover)."""
-    return int(stamp.sec) * NS + int(stamp.nanosec)
-
-
 def to_ns(t: float) -> int:
     """Seconds to integer nanoseconds (a record's stamp)."""
     return int(round(t * NS))

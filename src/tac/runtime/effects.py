@@ -49,29 +49,25 @@ class Reports:
 
 
 @dataclass(frozen=True)
-class Dropped:
-    """A malformed input was dropped: counted, WARN in the log and on /diagnostics."""
+class Refusal:
+    """An input not taken, on ``topic``, for ``reason``; the kind says how it is reported."""
 
     topic: str
     reason: str
 
 
-@dataclass(frozen=True)
-class ClockMismatch:
+class Dropped(Refusal):
+    """A malformed input was dropped: counted, WARN in the log and on /diagnostics."""
+
+
+class ClockMismatch(Refusal):
     """An input stamped on another time base (sim vs wall time) was dropped: counted, ERROR in
     the log once per topic and on /diagnostics each time."""
 
-    topic: str
-    reason: str
 
-
-@dataclass(frozen=True)
-class Refused:
+class Refused(Refusal):
     """A command refused by authentication (unsigned, forged, replayed, stale): counted, ERROR
     in the log and on /diagnostics."""
-
-    topic: str
-    reason: str
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,8 @@ import math
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field
 
-from tac.runtime.clock import clock_mismatch
+from tac.runtime.clock import NS, clock_mismatch, stamp_s
 
-NS = 1_000_000_000
 #: |value| above this in a PMU sample or frame is no measurement (frequencies are ~60 Hz,
 #: flows a few GW, voltages ~1 pu, angles in rad); NaN is a missing value, not malformed
 MAX_ABS = 1.0e6
@@ -33,10 +32,6 @@ QUALITY_CODES = frozenset({0, 1, 2, 3, 4, 255})
 QUALITY_MISSING = 255
 
 
-def seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def stamp(st, now: float | None = None, ahead_s: float = AHEAD_S) -> str | None:
     """A ``builtin_interfaces/Time`` that no sender of the graph writes: nanoseconds not below
     1e9, negative, or (given the receiver's clock ``now``) more than ``ahead_s`` ahead of it
@@ -44,8 +39,8 @@ def stamp(st, now: float | None = None, ahead_s: float = AHEAD_S) -> str | None:
     if st.nanosec >= NS:
         return f"stamp nanosec {st.nanosec} is not below 1e9"
     if st.sec < 0:
-        return f"negative stamp t={seconds(st):.9g}s"
-    return ahead("stamp", seconds(st), now, ahead_s)
+        return f"negative stamp t={stamp_s(st):.9g}s"
+    return ahead("stamp", stamp_s(st), now, ahead_s)
 
 
 def ahead(what: str, t: float, now: float | None, ahead_s: float = AHEAD_S) -> str | None:
