@@ -3,6 +3,9 @@
 # in any namespace), the case last, once for every node, under /**: rcl applies sections in the
 # order they first appear, and a command-line -p is a /** entry, so `-p horizon_s:=60` wins over
 # the sections above. Start each node with
+# Keys (every node but the view: signing_key, trusted_keys, insecure) are not here: they come from
+# the graph file's keys (tac launch), or by hand -p signing_key:=<ring>/<name>.key
+# -p trusted_keys:=<ring> (README, "Run it node by node").
 #   tac run <package> <executable> --ros-args --params-file config/nodes/wecc179.yaml [...]
 /**/grid_sim:
   ros__parameters:
@@ -20,6 +23,7 @@
     wait_for_graph_s: 120.0    # wait for every agent and subscriber before stepping
     lockstep: false
     lockstep_timeout_s: 30.0
+    auth_window_s: 5.0         # a signed input stamped further than this (sim s) from the node's clock is refused
 /**/supervisor:
   ros__parameters:
     use_sim_time: true
@@ -30,6 +34,7 @@
     poll_period_s: 0.005
     diagnostics_period_s: 1.0
     lockstep: false
+    auth_window_s: 5.0         # a signed input stamped further than this (sim s) from the node's clock is refused
 /**/coordinator:
   ros__parameters:
     use_sim_time: true
@@ -40,8 +45,7 @@
     compute_latency: "0.0"
     expected_latency: measured  # a delay-aware model: decide for switching at decision time + this
     lockstep: false
-    signing_key: ""            # private key path: the graph file's keys (tac launch), or -p signing_key:=...
-    insecure: false            # true: start without a key, commands unsigned
+    auth_window_s: 5.0         # a signed input stamped further than this (sim s) from the node's clock is refused
 /**/ibr_agent:
   ros__parameters:
     use_sim_time: true
@@ -51,8 +55,6 @@
     heartbeat_period_s: 0.1
     seed: 0
     lockstep: false
-    verify_key: ""             # public key path: the graph file's keys (tac launch), or -p verify_key:=...
-    insecure: false            # true: start without a key, commands unchecked
     command_window_s: 2.0      # a command stamped further than this (sim s) from the agent's clock is refused
 /**/view:                      # the live view (tac view; optional in a graph)
   ros__parameters:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import time
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from tac.runtime import topics
+from tac.runtime.refusal_log import RefusalLog
 from tac_ros import qos
 
 
@@ -14,7 +17,7 @@ class Diagnostics:
         self.name = name or node.get_fully_qualified_name()
         self.pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.dropped = 0
-        self.rejected = 0  #: commands refused by authentication (tac.runtime.auth)
+        self.refusals = RefusalLog()  #: refused by authentication, rate-limited reports
         self._clock_reported: set[str] = set()
 
     def status(self, level: int | bytes, message: str, values: dict | None = None,
@@ -46,12 +49,20 @@ class Diagnostics:
         self.publish(DiagnosticStatus.WARN, f"dropped message on {topic}: {reason}",
                      {"topic": topic, "reason": reason, "dropped_total": self.dropped})
 
-    def rejected_command(self, topic: str, reason: str) -> None:
-        """A command failed authentication (unsigned, forged, replayed, ...) and was refused:
-        ERROR in the log and on /diagnostics, with the topic, the reason and the count."""
-        self.rejected += 1
-        self.node.get_logger().error(f"refused command on {topic}: {reason}")
-        self.publish(DiagnosticStatus.ERROR, f"refused command on {topic}: {reason}",
+    @property
+    def rejected(self) -> int:
+        """Messages refused by authentication so far (reported or held)."""
+        return self.refusals.total
+
+    def refused(self, topic: str, reason: str) -> None:
+        """A message failed authentication (unsigned, forged, replayed, stale ...) and was
+        refused: counted; ERROR in the log and on /diagnostics with the topic, the reason and
+        the count, at most once per topic every few seconds (tac.runtime.refusal_log)."""
+        text = self.refusals.offer(topic, reason, time.monotonic())
+        if text is None:
+            return
+        self.node.get_logger().error(text)
+        self.publish(DiagnosticStatus.ERROR, text,
                      {"topic": topic, "reason": reason, "rejected_total": self.rejected})
 
     def stamp_ok(self, topic: str, stamp_s: float, now_s: float) -> bool:

@@ -50,7 +50,7 @@ class EffectRunner:
             elif isinstance(e, ClockMismatch):
                 self.diag.clock_mismatch(e.topic, e.reason)
             elif isinstance(e, Refused):
-                self.diag.rejected_command(e.topic, e.reason)
+                self.diag.refused(e.topic, e.reason)
             elif isinstance(e, After):
                 self._after(e)
             else:

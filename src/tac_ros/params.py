@@ -21,10 +21,37 @@ class NodeParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+class SignedNodeParams(NodeParams):
+    """The keys of a node that signs what it sends and checks what it takes (tac.runtime.auth):
+    its own private key, the folder of the graph's public keys (`tac keys init --graph FILE`
+    makes both; `tac launch` gives them from the graph file's keys)."""
+
+    signing_key: str = Field("", description="this node's Ed25519 private key (PEM, mode 0600: "
+                             "<keys>/<its name>.key, the name being coordinator, plant, "
+                             "supervisor or the agent's DC); empty: refused unless insecure")
+    trusted_keys: str = Field("", description="folder of the graph's public keys (<name>.pub): "
+                              "a message this node takes must be signed by its sender's; "
+                              "empty: refused unless insecure")
+    insecure: bool = Field(False, description="start without keys: what this node sends goes "
+                           "unsigned and what it takes is not checked (WARN at start and on "
+                           "/diagnostics)")
+
+
+class VerifyingNodeParams(SignedNodeParams):
+    """A node that checks signed statuses, events, frames or batches (an agent checks commands
+    only: its command_window_s)."""
+
+    auth_window_s: float = Field(5.0, gt=0, description="a signed status, event, frame or batch "
+                                 "stamped more than this many s (sim time) off this node's clock "
+                                 "is refused as stale / future")
+
+
+KEYS = ("signing_key", "trusted_keys", "insecure")  #: per node, never in a shared params file
+
 TUNABLE = {"tunable": True}  #: json_schema_extra of a field that may be set while the node runs
 
 
-class GridSimParams(NodeParams):
+class GridSimParams(VerifyingNodeParams):
     case: str = Field("kundur", description="case name or path (config/cases/<name>.yaml)")
     operating_condition: str = Field("", description="named OC of the case; empty = base")
     engine: Literal["andes", "batch"] = Field(
@@ -53,7 +80,7 @@ class GridSimParams(NodeParams):
                                       "not guaranteed deterministic)")
 
 
-class SupervisorParams(NodeParams):
+class SupervisorParams(VerifyingNodeParams):
     case: str = Field("kundur", description="case whose PMU placement sets the channels")
     pmu_config: str = Field("", description="the PMU YAML the plant uses (reporting rate)")
     pmu_intake: Literal["batch", "per_pmu"] = Field(
@@ -70,7 +97,7 @@ class SupervisorParams(NodeParams):
                            "samples are taken at the plant's tick time and frames emitted per tick, not by the poll timer; same value on every node of the graph")
 
 
-class CoordinatorParams(NodeParams):
+class CoordinatorParams(VerifyingNodeParams):
     case: str = Field("kundur", description="case name or path; must match the model's case hash")
     model: str = Field("", description="trained surrogate folder; empty = models/<case>/default")
     steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
@@ -85,14 +112,9 @@ class CoordinatorParams(NodeParams):
                                   "after clearing: 'measured' (the agents' confirmed latency; "
                                   "tac.runtime.switch_delay) or a number of s; a delay-blind "
                                   "model ignores it", json_schema_extra=TUNABLE)
-    signing_key: str = Field("", description="the coordinator's Ed25519 private key (PEM, mode "
-                             "0600) that signs every command and decision (tac.runtime.auth; "
-                             "`tac keys init`); empty: refused unless insecure")
-    insecure: bool = Field(False, description="start without signing_key: commands go unsigned "
-                           "and every agent holding a key refuses them (WARN at start)")
 
 
-class IbrAgentParams(NodeParams):
+class IbrAgentParams(SignedNodeParams):
     case: str = Field("kundur", description="the graph's case: dc_id must be one of its DCs")
     dc_id: str = Field("", description="damping controller this agent drives (a DC of the case)")
     in_service: bool = Field(True, description="in service (False: commands are ignored and the "
@@ -104,11 +126,6 @@ class IbrAgentParams(NodeParams):
     seed: int = Field(0, description="random seed of the injected impairments")
     lockstep: bool = Field(False, description="deterministic closed loop (tac.runtime.lockstep): "
                            "commands are applied on the plant's ticks, at stamp + latency; same value on every node of the graph")
-    verify_key: str = Field("", description="the coordinator's Ed25519 public key (PEM): a "
-                            "command not signed by it is refused (tac.runtime.auth); empty: "
-                            "refused unless insecure")
-    insecure: bool = Field(False, description="start without verify_key: every command is "
-                           "accepted unchecked (WARN at start)")
     command_window_s: float = Field(2.0, gt=0, description="a signed command stamped more than "
                                     "this many s (node clock: sim time) before or after the "
                                     "agent's clock is refused as stale / future")

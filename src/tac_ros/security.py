@@ -1,27 +1,58 @@
-"""Authenticated commands in the nodes (the policy is tac.runtime.auth; the coordinator signs
-in tac.coordinate.app, each agent checks in tac.runtime.agent). :func:`signer_for` /
-:func:`verifier_for` load the key a node's parameters name, or say that the node runs insecure (WARN: once in the log, and on /diagnostics every few seconds);
-without a key and without ``insecure`` the node refuses to start.
+"""Keys in the nodes (the policy is tac.runtime.auth; who signs and who checks what is each role
+application's: tac.coordinate.app, tac.runtime.agent, tac.runtime.plant_app, tac.repair.app).
+
+Every node takes two key parameters (tac_ros.params.SignedNodeParams): ``signing_key``, its own
+private key, which signs what it sends, and ``trusted_keys``, the folder of the graph's public
+keys, from which it reads the keys of the senders it takes messages from. :func:`keys_for`
+loads them, or says that the node runs insecure (WARN: once in the log, and on /diagnostics
+every few seconds); without keys and without ``insecure`` the node refuses to start, naming
+what is missing.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from tac.errors import ConfigError
-from tac.runtime.auth import CommandVerifier, Signer, load_public_key, load_signer, stamp_ns
-
-
-def _no_key(node, param: str) -> ConfigError:
-    return ConfigError(
-        f"node {node.get_fully_qualified_name()}: no {param} given: commands must be "
-        f"authenticated (tac.runtime.auth). Make a key pair with `tac keys init --out DIR` and "
-        f"give -p {param}:=DIR/coordinator.{'key' if param == 'signing_key' else 'pub'} (the "
-        f"same pair to the coordinator and every agent; `tac launch` does it from the graph "
-        f"file's keys), or -p insecure:=true to run without")
-
+from tac.runtime.auth import (
+    CommandVerifier,
+    MessageVerifier,
+    SignedKind,
+    Signer,
+    load_signer,
+    load_trusted,
+    sign_message,
+)
 
 INSECURE_PERIOD_S = 5.0  #: wall s between the /diagnostics WARNs of an insecure node
+
+
+@dataclass
+class NodeKeys:
+    """A node's own signer and the public keys it trusts, by sender name."""
+
+    signer: Signer
+    trusted: dict[str, object]
+    window_s: float
+
+    def verifier(self, kind: SignedKind, senders: list[str]) -> MessageVerifier:
+        return MessageVerifier(kind, {s: self.trusted[s] for s in senders}, self.window_s)
+
+    def command_verifier(self, window_s: float) -> CommandVerifier:
+        from tac.runtime.auth import KEY_COORDINATOR
+
+        return CommandVerifier(self.trusted[KEY_COORDINATOR], window_s)
+
+
+def _no_keys(node, name: str, missing: list[str]) -> ConfigError:
+    return ConfigError(
+        f"node {node.get_fully_qualified_name()}: no {' and no '.join(missing)} given: what "
+        f"it sends and takes must be authenticated (tac.runtime.auth). Make the graph's keys "
+        f"with `tac keys init --out DIR --case CASE` and give -p signing_key:=DIR/{name}.key -p "
+        f"trusted_keys:=DIR (`tac launch` does it from the graph file's keys), or -p "
+        f"insecure:=true to run without")
 
 
 def _insecure(node, diag, what: str) -> None:
@@ -29,7 +60,7 @@ def _insecure(node, diag, what: str) -> None:
     condition, and a monitor that joins later must see it too)."""
     from rclpy.clock import Clock, ClockType
 
-    msg = f"insecure: {what} (insecure:=true, no key given)"
+    msg = f"insecure: {what} (insecure:=true, no keys given)"
     node.get_logger().warning(msg)
 
     def say() -> None:
@@ -38,52 +69,44 @@ def _insecure(node, diag, what: str) -> None:
     node.create_timer(INSECURE_PERIOD_S, say, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def signer_for(node, diag, path: str, insecure: bool) -> Signer | None:
-    """The coordinator's signer from its ``signing_key``; None when insecure."""
-    if path:
-        try:
-            return load_signer(path)
-        except ConfigError as exc:
-            raise ConfigError(f"node {node.get_fully_qualified_name()}: signing_key: "
-                              f"{exc}") from None
-    if not insecure:
-        raise _no_key(node, "signing_key")
-    _insecure(node, diag, "commands and decisions are sent unsigned; agents holding a key "
-                          "will refuse them")
-    return None
+def keys_for(node, diag, p, name: str, trusts: list[str], insecure_means: str
+             ) -> NodeKeys | None:
+    """The keys of the node that signs as ``name`` and takes messages from ``trusts`` (names of
+    the ring: tac.runtime.auth.ring_names), from its parameters ``p``; None when insecure
+    (``insecure_means``: what that leaves open, said in the WARN)."""
+    missing = [k for k in ("signing_key", "trusted_keys") if not getattr(p, k)]
+    if missing:
+        if p.insecure and len(missing) == 2:
+            _insecure(node, diag, insecure_means)
+            return None
+        raise _no_keys(node, name, missing)
+    fqn = node.get_fully_qualified_name()
+    try:
+        signer = load_signer(p.signing_key)
+    except ConfigError as exc:
+        raise ConfigError(f"node {fqn}: signing_key: {exc}") from None
+    try:
+        trusted = load_trusted(p.trusted_keys, trusts)
+    except ConfigError as exc:
+        raise ConfigError(f"node {fqn}: trusted_keys: {exc}") from None
+    return NodeKeys(signer, trusted, getattr(p, "auth_window_s", 0.0))
 
 
-def verifier_for(node, diag, path: str, insecure: bool, window_s: float
-                 ) -> CommandVerifier | None:
-    """An agent's verifier from its ``verify_key``; None when insecure."""
-    if path:
-        try:
-            return CommandVerifier(load_public_key(path), window_s)
-        except ConfigError as exc:
-            raise ConfigError(f"node {node.get_fully_qualified_name()}: verify_key: "
-                              f"{exc}") from None
-    if not insecure:
-        raise _no_key(node, "verify_key")
-    _insecure(node, diag, "commands are accepted unchecked: anyone on the domain can switch "
-                          "this DC")
-    return None
+def signed(convert, keys: NodeKeys | None, kind: SignedKind):
+    """A converter (record -> message) whose messages are signed as ``kind`` with the node's
+    key (unsigned when insecure)."""
+    signer = keys.signer if keys is not None else None
+    return lambda record: sign_message(signer, kind, convert(record))
 
 
 def sign_command(signer: Signer | None, msg) -> None:
     """Fill a SwitchCommand message's key_id and signature (header.stamp set first): a command
     sent by hand or by a test as the coordinator would (the coordinator itself signs its
     records, tac.coordinate.app)."""
+    from tac.runtime.auth import stamp_ns
+
     if signer is None:
         return
     msg.key_id = signer.key_id
     msg.signature = signer.sign_command(msg.decision_id, msg.dc_id, msg.q,
                                         stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))
-
-
-def sign_decision(signer: Signer | None, msg) -> None:
-    """Fill a CoordinationDecision message's key_id and signature (header.stamp set first)."""
-    if signer is None:
-        return
-    msg.key_id = signer.key_id
-    msg.signature = signer.sign_decision(msg.decision_id, msg.event_id, list(msg.dc_ids),
-                                         list(msg.q), stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))

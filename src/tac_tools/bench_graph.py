@@ -60,10 +60,10 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     from tac.grid import load_case
     from tac.grid.features import FEATURES
     from tac.learn import load_model
-    from tac.runtime import parse_feature_names, topics
-    from tac.runtime.auth import ephemeral_keypair
+    from tac.runtime import auth, parse_feature_names, topics
     from tac_msgs.msg import DcStatus, FaultEvent, PmuFrame
     from tac_ros import qos
+    from tac_ros.convert import to_stamp
 
     root = repo_root()
     case = load_case(case_name)
@@ -72,11 +72,17 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
     tie, gens = parse_feature_names(model.y0_names)
     y0s = realistic_y0(case, events)
     wall = ["-p", "use_sim_time:=false", "-p", f"case:={case_name}"]
-    keys = ephemeral_keypair()  # signed commands, as in a graph with `keys: auto`
+    # signed, as in a graph with `keys: auto`: this probe signs as the plant and the supervisor
+    ring = auth.ephemeral_keyring(auth.ring_names(model.dc_ids))
+    plant = auth.load_signer(ring.private(auth.KEY_PLANT))
+    supervisor = auth.load_signer(ring.private(auth.KEY_SUPERVISOR))
+
+    def keyed(name):
+        return [a for k, v in ring.params(name).items() for a in ("-p", f"{k}:={v}")]
     procs = [NodeProcess("tac_coordinator", "coordinator", wall + [
-        "-p", f"model:={model_dir.resolve()}", "-p", f"signing_key:={keys.private}"])]
+        "-p", f"model:={model_dir.resolve()}", *keyed(auth.KEY_COORDINATOR)])]
     procs += [NodeProcess("tac_ibr_agents", "ibr_agent", wall + ["-p", f"dc_id:={d}",
-                          "-p", "heartbeat_period_s:=0.05", "-p", f"verify_key:={keys.public}"],
+                          "-p", "heartbeat_period_s:=0.05", *keyed(d)],
                           namespace=topics.agent_namespace("", d), tag=f"ibr_agent_{d}")
               for d in model.dc_ids]
     os.environ.update(ros_env())
@@ -112,24 +118,27 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             names, pre, post = _frames_for(y0, tie, gens, case.reference_bus)
             t = time.time()  # the coordinator runs on wall time: stamps are wall time
             for _ in range(5):
-                frames.publish(_frame(names, pre, t))
+                frames.publish(auth.sign_message(supervisor, auth.PMU_FRAME,
+                                                 _frame(names, pre, t)))
                 t += 1 / 60
                 ex.spin_once(timeout_sec=0.0)
             spin_until(lambda: False, 0.02)
             for kind in (FaultEvent.KIND_APPLIED, FaultEvent.KIND_CLEARED):
                 e = FaultEvent(event_id=k + 1, kind=kind, bus=case.fault_buses[0],
                                fault_time_s=t, clear_time_s=t + 0.05)
-                evpub.publish(e)
+                e.header.stamp = to_stamp(t)
+                evpub.publish(auth.sign_message(plant, auth.FAULT_EVENT, e))
             spin_until(lambda: False, 0.02)
             want = k + 1
             # the frames of y02's span after clearing (tac.grid.features); timed from the last
             stamps = FEATURES.report_times(t + 0.05, case.spec.f_nominal)
             for ts in stamps[:-1]:
-                frames.publish(_frame(names, post, float(ts)))
+                frames.publish(auth.sign_message(supervisor, auth.PMU_FRAME,
+                                                 _frame(names, post, float(ts))))
             spin_until(lambda: False, 0.01)
             m = _frame(names, post, float(stamps[-1]))
-            t0 = time.perf_counter()
-            frames.publish(m)
+            t0 = time.perf_counter()  # from the supervisor signing its last frame
+            frames.publish(auth.sign_message(supervisor, auth.PMU_FRAME, m))
             ok = spin_until(lambda w=want: all(got[d][0] == w for d in model.dc_ids), 5.0)
             if ok:
                 lat.append((max(got[d][1] for d in model.dc_ids) - t0) * 1e3)

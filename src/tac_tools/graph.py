@@ -14,12 +14,13 @@ does. A node whose case differs from the graph's is refused.
 Per node, as in ros2 launch (tac_tools.launch): ``required`` (its exit stops the graph; default
 true for the plant, grid_sim, false otherwise), ``respawn`` and ``respawn_delay`` (seconds).
 
-Authenticated commands (tac.runtime.auth): a graph with a coordinator or agents names its key
-pair, injected as the coordinator's ``signing_key`` and every agent's ``verify_key``:
+Authenticated messages (tac.runtime.auth): a graph names its keys, a key pair per node (the
+coordinator, the plant, the supervisor, each agent by its DC), and each node is given its own
+private key as ``signing_key`` and the folder as ``trusted_keys``:
 
-    keys: auto                         # a fresh key pair per run, in a private temp folder
-    keys: {private: keys/wecc179/coordinator.key, public: keys/wecc179/coordinator.pub}
-    insecure: true                     # no keys: commands unsigned and unchecked (WARN)
+    keys: auto                         # a fresh key ring per run, in a private temp folder
+    keys: {dir: keys/wecc179}          # a lasting one: <name>.key (0600) and <name>.pub
+    insecure: true                     # no keys: nothing signed, nothing checked (WARN)
 
 (`tac keys init --graph FILE` makes the second kind). A graph that names none of them refuses
 to start; one that names both too.
@@ -36,6 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from tac.config import parse_config, read_yaml
 from tac.errors import ConfigError
+from tac.runtime import auth as auth_names
 from tac.runtime import topics
 from tac.runtime.topics import join
 from tac_ros.params import PARAMS_BY_EXECUTABLE, load_params_file, params_file_values, validate
@@ -71,8 +73,16 @@ class GraphNode(BaseModel):
 
 class GraphKeys(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    private: str  #: the coordinator's private key (relative: to the repository root)
-    public: str  #: what the agents hold
+    dir: str  #: the key ring's folder (relative: to the repository root)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_form(cls, data):
+        if isinstance(data, dict) and {"private", "public"} & set(data):
+            raise ValueError("keys: {private, public} named the coordinator's pair only; every "
+                             "node now has a key pair of its own: run `tac keys init --graph "
+                             "FILE` and write the `keys: {dir: ...}` line it prints")
+        return data
 
 
 class GraphSpec(BaseModel):
@@ -109,36 +119,43 @@ def load_graph(path: str | Path) -> GraphSpec:
     return spec
 
 
-KEY_PARAMS = {"signing_key": "private", "verify_key": "public"}  #: node parameter -> key file
+KEY_NAME_OF = {"grid_sim": auth_names.KEY_PLANT, "supervisor": auth_names.KEY_SUPERVISOR,
+               "coordinator": auth_names.KEY_COORDINATOR}  #: executable -> its key (agents: the DC)
 
 
-def key_params(spec: GraphSpec, source: str, needed: bool) -> dict[str, Any]:
-    """The key parameters the graph gives its coordinator and agents (``needed``: it has some):
-    ``signing_key`` / ``verify_key`` paths, or ``insecure``. ``keys: auto`` makes a key pair
-    for this run (tac.runtime.auth.ephemeral_keypair); named key files are checked here, so a
-    bad one is refused before any node starts, naming the graph file."""
+def key_ring(spec: GraphSpec, source: str, needed: bool):
+    """The graph's key ring (tac.runtime.auth.KeyRing; ``needed``: some node takes keys), or
+    None when it says ``insecure``. ``keys: auto`` makes one for this run (tac.runtime.auth.
+    ephemeral_keyring); a named folder is checked here, so a bad key is refused before any node
+    starts, naming the graph file."""
+    from tac.grid import load_case
     from tac.runtime import auth
 
     if not needed:
-        return {}
+        return None
     if spec.insecure and spec.keys is not None:
         raise ConfigError(f"{source}: names keys and says insecure: true; keep one")
     if spec.insecure:
-        return {"insecure": True}
+        return None
     if spec.keys is None:
         raise ConfigError(
-            f"{source}: no keys for its coordinator and agents: add `keys: auto` (a key pair per "
-            f"run), or `keys: {{private: ..., public: ...}}` (made by `tac keys init --graph "
-            f"{source}`), or `insecure: true` to run without authenticated commands")
+            f"{source}: no keys for its nodes: add `keys: auto` (a key pair per node, per run), "
+            f"or `keys: {{dir: ...}}` (made by `tac keys init --graph {source}`), or `insecure: "
+            f"true` to run without authenticated messages")
+    names = auth.ring_names(load_case(spec.case, check_network=False).dc_ids)
     if spec.keys == "auto":
-        kp = auth.ephemeral_keypair()
-        return {"signing_key": str(kp.private), "verify_key": str(kp.public)}
-    priv, pub = _path(spec.keys.private), _path(spec.keys.public)
+        return auth.ephemeral_keyring(names)
     try:
-        auth.check_keypair(priv, pub)
+        return auth.check_keyring(_path(spec.keys.dir), names)
     except ConfigError as exc:
         raise ConfigError(f"{source}: keys: {exc}") from None
-    return {"signing_key": str(priv), "verify_key": str(pub)}
+
+
+def key_params(ring, executable: str, dc: str | None) -> dict[str, Any]:
+    """A node's key parameters from the graph's ring (``insecure`` when there is none)."""
+    if ring is None:
+        return {"insecure": True}
+    return ring.params(dc if executable == "ibr_agent" else KEY_NAME_OF[executable])
 
 
 def _param_arg(key: str, value: Any) -> str:
@@ -162,13 +179,12 @@ def expand(spec: GraphSpec, source: str = "graph", extra: dict[str, dict] | None
     for n in spec.nodes:
         if n.executable not in PARAMS_BY_EXECUTABLE:
             raise ConfigError(f"{source}: unknown executable {n.executable!r}")
-    keyed = key_params(spec, source, any(
-        set(KEY_PARAMS) & set(PARAMS_BY_EXECUTABLE[n.executable].model_fields)
-        for n in spec.nodes))
+    keyed = {n.executable for n in spec.nodes
+             if "signing_key" in PARAMS_BY_EXECUTABLE[n.executable].model_fields}
+    ring = key_ring(spec, source, bool(keyed))
     for n in spec.nodes:
         model = PARAMS_BY_EXECUTABLE[n.executable]
         shared = {"case": spec.case} if "case" in model.model_fields else {}  # the graph's case
-        shared.update({k: v for k, v in keyed.items() if k in model.model_fields})
         common = {**shared, **n.overrides, **(extra or {}).get(n.executable, {})}
         targets = [common]
         if n.for_each_dc:
@@ -177,6 +193,8 @@ def expand(spec: GraphSpec, source: str = "graph", extra: dict[str, dict] | None
             targets = [{**common, "dc_id": d} for d in dc_ids]
         for over in targets:
             dc = over.get("dc_id") if "dc_id" in model.model_fields else None
+            if n.executable in keyed:  # its own key, unless the file gives it one
+                over = {**key_params(ring, n.executable, dc), **over}
             ns = join(gns, n.namespace or (topics.agent_namespace("", dc) if dc else ""))
             tag = n.name or (f"{n.executable}_{dc}" if dc else n.executable)
             place = Placed(n, ns, tag)

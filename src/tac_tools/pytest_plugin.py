@@ -4,8 +4,8 @@ TAC graphs and nodes. Installed with the ``tac`` package; ``-p no:tac_tools`` tu
 Fixtures: ``ros`` (a :class:`~tac_tools.testing.RosHarness`, single-threaded executor), ``ros_mt``
 (multi-threaded), ``tac_graph`` (a factory: ``tac_graph("kundur", extra={...})`` builds a graph
 in a fresh harness, a :class:`~tac_tools.testing.TacGraph`, closed at teardown; a graph with
-``keys: auto`` gets a key pair of its own), ``tac_keys`` (a coordinator key pair in the test's
-tmp_path, for nodes built by hand: ``signing_key`` / ``verify_key``). The graph's
+``keys: auto`` gets a key ring of its own), ``tac_keys`` (a key ring, a pair per node, in the test's
+tmp_path, for nodes built by hand: ``signing_key`` / ``trusted_keys``). The graph's
 harness is single-threaded unless ``multithreaded=True``: rclpy's MultiThreadedExecutor, spun
 from the test, keeps resubmitting callbacks whose (mutually exclusive) group is busy, and an
 as-fast-as-possible plant (real_time_factor 0) then crawls.
@@ -57,12 +57,15 @@ def ros_mt() -> Iterator[RosHarness]:
 
 @pytest.fixture
 def tac_keys(tmp_path):
-    """A coordinator key pair (tac.runtime.auth.KeyPair: ``private``, ``public``, ``key_id``)
-    in the test's tmp_path; ``tac.runtime.auth.load_signer(tac_keys.private)`` signs as the
-    coordinator does."""
-    from tac.runtime.auth import write_keypair
+    """A key ring (tac.runtime.auth.KeyRing) in the test's tmp_path with a key pair for the
+    coordinator, the plant, the supervisor and every DC of the shipped cases:
+    ``tac_keys.params("dc7")`` are a node's key parameters, ``load_signer(tac_keys.private(
+    "coordinator"))`` signs as the coordinator does."""
+    from tac.grid import load_case
+    from tac.runtime.auth import ring_names, write_keyring
 
-    return write_keypair(tmp_path / "tac-keys")
+    dcs = [d for c in ("kundur", "wecc179") for d in load_case(c, check_network=False).dc_ids]
+    return write_keyring(tmp_path / "tac-keys", ring_names(dcs))
 
 
 @pytest.fixture

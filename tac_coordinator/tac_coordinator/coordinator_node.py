@@ -1,6 +1,7 @@
 """`coordinator` node: on the protection signal (fault cleared) it forms y0 from the supervisor's
 frames, runs the surrogate over every admissible combination and switches each DC; every
-command and decision is signed with the coordinator's key (signing_key). The policy is
+command and decision is signed with the coordinator's key (signing_key); it takes only the
+statuses, events and frames their senders signed (trusted_keys). The policy is
 tac.coordinate.app.CoordinatorApp's; this node wires its inputs and runs its effects."""
 
 from __future__ import annotations
@@ -18,6 +19,14 @@ from tac.coordinate.app import CoordinatorApp, Decision
 from tac.grid import load_case
 from tac.learn import load_model
 from tac.runtime import DcRoster, FeatureCapture, parse_feature_names, topics
+from tac.runtime.auth import (
+    DC_STATUS,
+    FAULT_EVENT,
+    KEY_COORDINATOR,
+    KEY_PLANT,
+    KEY_SUPERVISOR,
+    PMU_FRAME,
+)
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick
 from tac.runtime.switch_delay import SwitchDelay
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand
@@ -29,7 +38,7 @@ from tac_ros.lockstep import LockstepPeer
 from tac_ros.messages import command_msg, decision_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import CoordinatorParams, latency
-from tac_ros.security import signer_for
+from tac_ros.security import keys_for
 from tac_ros.workspace import repo_root
 
 DC_HEALTH_PERIOD_S = 0.5  #: sim s between the per-DC /diagnostics statuses
@@ -51,14 +60,22 @@ class CoordinatorNode(Node):
         warm_ms = coord.warm_up()  # the first live decision within the bench's p99
         tie, gens = parse_feature_names(model.y0_names)
         self.diag = Diagnostics(self)
+        keys = keys_for(self, self.diag, p, KEY_COORDINATOR,
+                        [KEY_PLANT, KEY_SUPERVISOR, *model.dc_ids],
+                        "commands and decisions go unsigned (agents holding keys refuse them); "
+                        "statuses, events and frames are taken unchecked")
         self.app = CoordinatorApp(
             coord, FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s,
                                   case.spec.f_nominal),
             DcRoster(model.dc_ids, p.heartbeat_timeout_s), set(case.network["buses"]),
-            signer=signer_for(self, self.diag, p.signing_key, p.insecure),
+            signer=keys.signer if keys is not None else None,
             compute_latency=latency(p.compute_latency, "compute_latency"),
             switch_delay=SwitchDelay.parse(p.expected_latency), lockstep=p.lockstep,
             case_id=case.case_id, rng=np.random.default_rng(0))
+        if keys is not None:  # who may say what: each agent its DC, the plant, the supervisor
+            self.app.status_auth = keys.verifier(DC_STATUS, list(model.dc_ids))
+            self.app.event_auth = keys.verifier(FAULT_EVENT, [KEY_PLANT])
+            self.app.frame_auth = keys.verifier(PMU_FRAME, [KEY_SUPERVISOR])
         self.cmd_pubs = {d: self.create_publisher(SwitchCommand, topics.q_cmd(d), qos.RELIABLE)
                          for d in model.dc_ids}
         self.decision_pub = self.create_publisher(CoordinationDecision, topics.DECISION,

@@ -1,7 +1,8 @@
 """`grid_sim` node: the plant. Steps the simulation on a fixed grid at a real-time factor,
 publishes /clock, impaired PMU samples when they arrive (all of a step in one PmuBatch; on each
 PMU's own topic too while someone listens there), and FaultEvents (applied / cleared: the
-protection signal); applies each DC's q when that agent's DcStatus arrives. The policy is
+protection signal); applies each DC's q when that agent's DcStatus arrives (signed by that agent: tac.runtime.auth;
+the events and batches are signed with the plant's key). The policy is
 tac.runtime.plant_app.PlantApp's (over tac.runtime.PlantLoop); this node wires its inputs,
 runs its effects, and drives it with the stepping chosen at wiring: paced in real time
 (PacedStepping) or one step per completed lockstep barrier (tac_ros.lockstep.LockstepStepping)."""
@@ -21,6 +22,7 @@ from tac.errors import ConfigError
 from tac.grid import load_case, make_engine
 from tac.grid.fault import Fault
 from tac.runtime import pmu_batch, topics
+from tac.runtime.auth import DC_STATUS, FAULT_EVENT, KEY_PLANT, PMU_BATCH, sign_message
 from tac.runtime.plant import PlantLoop, PlantRunner, fleet_configs
 from tac.runtime.plant_app import PacedStepping, PlantApp, StepSamples
 from tac_msgs.msg import DcStatus, FaultEvent, PlantEnergy, PmuBatch, PmuSample
@@ -32,6 +34,7 @@ from tac_ros.lockstep import LockstepPlant, LockstepStepping
 from tac_ros.messages import clock_msg, energy_msg, event_msg, sample_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import GridSimParams
+from tac_ros.security import keys_for, signed
 
 
 def _locked(method):
@@ -64,6 +67,11 @@ class GridSimNode(Node):
                                f"({self.case.case_id}, OC {engine.oc.name}, "
                                f"{len(runner.fleet.streams)} PMUs, DCs {self.case.dc_ids})")
         self.diag = Diagnostics(self)
+        self.keys = keys_for(self, self.diag, p, KEY_PLANT, list(self.case.dc_ids),
+                             "fault events and PMU batches go unsigned and any node on the "
+                             "domain can switch a DC with a DcStatus")
+        if self.keys is not None:
+            self.app.status_auth = self.keys.verifier(DC_STATUS, list(self.case.dc_ids))
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.event_pub = self.create_publisher(FaultEvent, topics.EVENTS, qos.RELIABLE)
         self.batch_pub = self.create_publisher(PmuBatch, topics.PMU_BATCH, qos.pmu(p.lockstep))
@@ -71,7 +79,7 @@ class GridSimNode(Node):
                          for pid in runner.fleet.streams}
         self.run = EffectRunner(self, self.diag, {
             topics.CLOCK: publish_as(self.clock_pub, clock_msg),
-            topics.EVENTS: publish_as(self.event_pub, event_msg),
+            topics.EVENTS: publish_as(self.event_pub, signed(event_msg, self.keys, FAULT_EVENT)),
             topics.PMU_BATCH: self._publish_samples,
             topics.ENERGY: publish_as(self.create_publisher(PlantEnergy, topics.ENERGY,
                                                             qos.RELIABLE), energy_msg)})
@@ -146,7 +154,8 @@ class GridSimNode(Node):
         """The step's samples: one PmuBatch, and each on its PMU's topic if that has a
         subscriber (a recorder, a viewer, a per-PMU supervisor): an unread topic costs nothing
         (3,300 messages a second on WECC-179)."""
-        self.batch_pub.publish(pmu_batch.pack(s.samples, s.t, PmuBatch()))
+        self.batch_pub.publish(sign_message(self.keys and self.keys.signer, PMU_BATCH,
+                                            pmu_batch.pack(s.samples, s.t, PmuBatch())))
         for sample in s.samples:
             pub = self.pmu_pubs[sample.pmu_id]
             if pub.get_subscription_count() > 0:

@@ -1,6 +1,7 @@
 """`ibr_agent` node: one per DC. Applies q after the injected command latency, heartbeats its
-DcStatus, and can be taken out of service at runtime; a command not signed by the coordinator's
-key (verify_key) is refused, ERROR on /diagnostics. The policy is tac.runtime.agent.AgentApp's;
+DcStatus signed with its own key (signing_key), and can be taken out of service at runtime; a
+command not signed by the coordinator's key (coordinator.pub in trusted_keys) is refused, ERROR
+on /diagnostics. The policy is tac.runtime.agent.AgentApp's;
 this node wires its inputs and runs its effects."""
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from tac.errors import ConfigError
 from tac.grid.case import load_case
 from tac.runtime import AgentCore, topics
 from tac.runtime.agent import AgentApp
+from tac.runtime.auth import DC_STATUS, KEY_COORDINATOR
 from tac.runtime.lockstep import Tick, agent_role
 from tac_msgs.msg import DcStatus, SwitchCommand
 from tac_msgs.srv import SetInService
@@ -25,7 +27,7 @@ from tac_ros.lockstep import LockstepPeer
 from tac_ros.messages import status_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import IbrAgentParams, latency
-from tac_ros.security import verifier_for
+from tac_ros.security import keys_for, signed
 
 HELLO_PERIOD_S = 0.25  #: wall s between statuses until sim time runs
 
@@ -42,8 +44,12 @@ class IbrAgentNode(Node):
         self.diag = Diagnostics(self)
         self.core = AgentCore(p.dc_id, latency(p.command_latency, "command_latency"),
                               in_service=p.in_service, seed=p.seed)
-        self.core.verifier = verifier_for(self, self.diag, p.verify_key, p.insecure,
-                                          p.command_window_s)
+        self.keys = keys_for(self, self.diag, p, p.dc_id, [KEY_COORDINATOR],
+                             "commands are accepted unchecked (anyone on the domain can switch "
+                             "this DC) and statuses go unsigned (a plant holding keys refuses "
+                             "them)")
+        if self.keys is not None:
+            self.core.verifier = self.keys.command_verifier(p.command_window_s)
         # the agent's names are the graph's (<graph ns>/ibr/<dc>/...), wherever the agent runs
         gns = topics.agent_graph_namespace(self.get_namespace(), p.dc_id)
         self.cmd_topic = topics.join(gns, topics.q_cmd(p.dc_id))
@@ -51,7 +57,8 @@ class IbrAgentNode(Node):
         self.status_pub = self.create_publisher(DcStatus, topics.join(gns, topics.dc_status(p.dc_id)),
                                                 qos.RELIABLE)
         self.run = EffectRunner(self, self.diag, {
-            topics.dc_status(p.dc_id): publish_as(self.status_pub, status_msg)})
+            topics.dc_status(p.dc_id): publish_as(self.status_pub,
+                                                  signed(status_msg, self.keys, DC_STATUS))})
         self.lockstep: LockstepPeer | None = None
         on_cmd = self._on_cmd
         if p.lockstep:  # the second driver: commands applied on the plant's ticks

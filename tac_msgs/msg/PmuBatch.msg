@@ -19,3 +19,5 @@ uint16[] stat              # PmuSample.STAT_* bits
 uint16[] flow_count        # flows metered by sample i
 string[] flow_ids          # all samples' flows, concatenated
 float64[] flow_mw
+string key_id               # the sender's key (tac.runtime.auth): 16 hex digits
+uint8[] signature           # Ed25519 over every other field; empty: the sender runs insecure

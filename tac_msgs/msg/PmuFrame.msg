@@ -15,3 +15,5 @@ float64[] values           # same order as channel_names
 uint8[] quality            # one QUALITY_* per channel
 uint32 repair_count
 float64 worst_latency_s
+string key_id               # the sender's key (tac.runtime.auth): 16 hex digits
+uint8[] signature           # Ed25519 over every other field; empty: the sender runs insecure

@@ -8,12 +8,14 @@ from __future__ import annotations
 import sys
 from functools import partial
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from tac.grid import load_case
 from tac.repair import Supervisor, SupervisorConfig
 from tac.repair.app import SupervisorApp
 from tac.runtime import topics
+from tac.runtime.auth import KEY_PLANT, KEY_SUPERVISOR, PMU_BATCH, PMU_FRAME
 from tac.runtime.lockstep import SUPERVISOR, Tick
 from tac.runtime.plant import fleet_configs
 from tac_msgs.msg import PmuBatch, PmuFrame, PmuSample
@@ -25,6 +27,10 @@ from tac_ros.lockstep import LockstepPeer
 from tac_ros.messages import frame_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import SupervisorParams
+from tac_ros.security import keys_for, signed
+
+UNSIGNED_SAMPLES = ("pmu_intake per_pmu: PmuSamples are not signed (only grid/pmu_batch is): "
+                    "any node on the domain can feed this supervisor forged samples")
 
 
 class SupervisorNode(Node):
@@ -37,9 +43,17 @@ class SupervisorNode(Node):
             pmus, fps=pmus[0].fps, lag=p.lag_time_s, method=p.repair_method))
         self.app = SupervisorApp(self.sup, self.pmus, p.pmu_intake)
         self.diag = Diagnostics(self)
+        self.keys = keys_for(self, self.diag, p, KEY_SUPERVISOR, [KEY_PLANT],
+                             "frames go unsigned (a coordinator holding keys refuses them) and "
+                             "PMU batches are taken unchecked")
+        if self.keys is not None:
+            self.app.batch_auth = self.keys.verifier(PMU_BATCH, [KEY_PLANT])
+            if p.pmu_intake == "per_pmu":
+                self.get_logger().warning(UNSIGNED_SAMPLES)
+                self.diag.publish(DiagnosticStatus.WARN, UNSIGNED_SAMPLES)
         self.frame_pub = self.create_publisher(PmuFrame, topics.FRAMES, qos.RELIABLE)
-        self.run = EffectRunner(self, self.diag,
-                                {topics.FRAMES: publish_as(self.frame_pub, frame_msg)})
+        self.run = EffectRunner(self, self.diag, {
+            topics.FRAMES: publish_as(self.frame_pub, signed(frame_msg, self.keys, PMU_FRAME))})
         self.lockstep: LockstepPeer | None = None
         on_batch, on_sample = self._on_batch, self._on_sample
         if p.lockstep:  # the second driver: samples held until the plant's tick is complete
@@ -73,7 +87,7 @@ class SupervisorNode(Node):
 
     # -- lockstep: every message counts (the plant counts what it sent) ---------------------
     def _hold_batch(self, msg: PmuBatch) -> None:
-        samples, dropped = self.app.batch_samples(msg)
+        samples, dropped = self.app.batch_samples(msg, received=now_s(self))
         self.run(dropped)
         self.lockstep.received_many("samples", samples, len(msg.pmu_ids))
 

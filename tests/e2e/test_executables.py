@@ -44,12 +44,14 @@ def test_unknown_executable_is_a_clear_error():
 @pytest.mark.parametrize(("package", "executable"), EXECUTABLES)
 def test_executable_starts_is_seen_and_stops(ros, repo, tac_keys, package, executable):
     """As the README's walkthrough starts it: the case's params file, a namespace of its own,
-    the key pair of `tac keys init`."""
+    its keys from the ring of `tac keys init`."""
     params = repo / "config" / "nodes" / "kundur.yaml"
     ns = "/probe/ibr/dc6" if executable == "ibr_agent" else "/probe"
-    extra = {"ibr_agent": ["-p", "dc_id:=dc6", "-p", f"verify_key:={tac_keys.public}"],
-             "coordinator": ["-p", f"signing_key:={tac_keys.private}"],
-             "view": ["-p", "port:=0"]}.get(executable, [])  # any free port
+    name = {"grid_sim": "plant", "ibr_agent": "dc6"}.get(executable, executable)
+    keys = [] if executable == "view" else [
+        a for k, v in tac_keys.params(name).items() for a in ("-p", f"{k}:={v}")]
+    extra = {"ibr_agent": ["-p", "dc_id:=dc6"],
+             "view": ["-p", "port:=0"]}.get(executable, []) + keys  # (view: any free port)
     proc = subprocess.Popen(
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
              "-r", f"__ns:={ns}", *extra),
@@ -92,14 +94,15 @@ def test_agent_of_a_dc_not_in_the_case_refuses_to_start(repo):
     assert "dc_id 'dc63' is not a DC of case kundur (its DCs: dc6, dc7, dc9)" in out.stderr
 
 
-@pytest.mark.parametrize(("package", "executable", "param"),
-                         [("tac_coordinator", "coordinator", "signing_key"),
-                          ("tac_ibr_agents", "ibr_agent", "verify_key")])
-def test_a_node_without_its_key_refuses_to_start(repo, package, executable, param):
+@pytest.mark.parametrize(("package", "executable"),
+                         [("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent"),
+                          ("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor")])
+def test_a_node_without_its_key_refuses_to_start(repo, package, executable):
     params = repo / "config" / "nodes" / "kundur.yaml"
     out = subprocess.run(
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
              "-r", "__ns:=/probe/ibr/dc6", "-p", "dc_id:=dc6"),
         capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stdout + out.stderr
-    assert f"no {param} given" in out.stderr and "insecure:=true" in out.stderr
+    assert "no signing_key and no trusted_keys given" in out.stderr \
+        and "insecure:=true" in out.stderr

@@ -65,7 +65,7 @@ def test_agent_out_of_service_is_left_out(ros, repo):
     assert all(q == 0.0 for _, dc, q in sim.plant.q_log if dc == agent.params.dc_id)
 
 
-def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_path, tac_keys):
+def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_path):
     import rclpy
     from rclpy.parameter import Parameter
 
@@ -88,6 +88,8 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
         live.spin_for(0.5)
         rec.close()
         original = nodes["coordinator"].last_decision
+        keys = {k: getattr(nodes["coordinator"].params, k)  # the recording's key ring: the
+                for k in ("signing_key", "trusted_keys")}   # bag's messages are signed with it
     finally:
         live.close()
     assert original is not None
@@ -95,7 +97,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
     try:
         lone = replay.add(CoordinatorNode(context=replay.context, parameter_overrides=[
             Parameter("case", value="kundur"), Parameter("use_sim_time", value=True),
-            Parameter("signing_key", value=str(tac_keys.private))]))
+            *[Parameter(k, value=v) for k, v in keys.items()]]))
         wanted = ("/clock", "/grid/events", "/supervisor/frames", "/ibr/")
         msgs = [m for m in read_bag(tmp_path / "bag") if m.topic.startswith(wanted)]
         player = BagPlayer(replay.node("player"), msgs, rate=4.0, lossless=True)
@@ -116,10 +118,9 @@ def test_malformed_frame_is_dropped_with_a_diagnostic(ros, tac_keys):
     from tac_coordinator.coordinator_node import CoordinatorNode
     from tac_msgs.msg import PmuFrame
 
-    coord = ros.add(CoordinatorNode(context=ros.context,
-                                    parameter_overrides=[Parameter("case", value="kundur"),
-                                                         Parameter("signing_key",
-                                                                   value=str(tac_keys.private))]))
+    coord = ros.add(CoordinatorNode(context=ros.context, parameter_overrides=[
+        Parameter("case", value="kundur"),
+        *[Parameter(k, value=v) for k, v in tac_keys.params("coordinator").items()]]))
     probe = ros.node("probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)

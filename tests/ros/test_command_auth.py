@@ -40,7 +40,7 @@ def test_foreign_forged_and_replayed_commands_never_reach_the_dc(tac_graph):
     assert len(genuine.signature) == 64 and genuine.key_id == agent.core.verifier.key_id
 
     # the decision record verifies with the graph's public key
-    pk = load_public_key(agent.params.verify_key)
+    pk = load_public_key(f"{agent.params.trusted_keys}/coordinator.pub")
     s = d.header.stamp
     assert verify_decision(pk, d.key_id, bytes(d.signature), d.decision_id, d.event_id,
                            list(d.dc_ids), list(d.q), stamp_ns(s.sec, s.nanosec)) is None

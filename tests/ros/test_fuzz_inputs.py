@@ -218,11 +218,11 @@ class SampleSpy:
                 self.seen[msg.seq] += 1
             return take(pmu, msg, *now)
 
-        def spy_batch(msg, *now):
+        def spy_batch(msg, *now, **kw):
             if msg.header.frame_id.startswith(f"{FUZZ}:"):
                 self.n += int(msg.header.frame_id.split(":")[1])
                 self.seen[msg.header.frame_id] += 1
-            return take_batch(msg, *now)
+            return take_batch(msg, *now, **kw)
         app.sample_of, app.batch_samples = spy, spy_batch
         return self
 
@@ -271,6 +271,23 @@ class Fuzzed:
 
         return self.nodes[topics.join(self.ns, rel)]
 
+    def report_every_refusal(self) -> None:
+        """Every refusal on /diagnostics, not one per topic and kind every few seconds: this
+        file counts each message's report (the rate limit is test_refusal_log's and
+        test_message_auth's)."""
+        for node in self.h.nodes:
+            if hasattr(node, "diag"):
+                node.diag.refusals.period_s = 0.0
+
+    def signers(self) -> dict:
+        """The graph's signers by key name (its ring: the folder of every node's keys)."""
+        from pathlib import Path
+
+        from tac.runtime.auth import load_signer, ring_names
+
+        ring = Path(self.sim.params.trusted_keys)
+        return {n: load_signer(ring / f"{n}.key") for n in ring_names(self.dcs)}
+
     def spin_until(self, done, timeout: float) -> bool:
         return self.h.spin_until(done, timeout)
 
@@ -311,6 +328,8 @@ def g():
             "wait_for_graph_s": 60.0}})
         f = Fuzzed(h, nodes)
         f.sup_pp, f.frames_pp = per_pmu_supervisor(h, f.sup, f.probe)
+        f.report_every_refusal()
+        SIGNERS.update(f.signers())
         assert h.spin_until(lambda: f.sim.started and f.sim.plant.t > 0.5, 90.0), "no start"
         yield f
         assert not f.sim.done, "the plant stopped during the fuzzing"
@@ -337,6 +356,8 @@ def per_pmu_supervisor(h, sup, probe):
     node = h.add(SupervisorNode(context=h.context, namespace=PER_PMU, cli_args=[
         "--ros-args", *remaps], parameter_overrides=[
         Parameter("case", value=sup.params.case),
+        Parameter("signing_key", value=sup.params.signing_key),
+        Parameter("trusted_keys", value=sup.params.trusted_keys),
         Parameter("pmu_config", value=sup.params.pmu_config),
         Parameter("pmu_intake", value="per_pmu"), Parameter("use_sim_time", value=True)]))
     frames: list = []
@@ -472,7 +493,21 @@ def batch_msg(samples: list, now: float, layout=None, tag: int | None = None):
         setattr(m, name, col[:delta] if shorter else col + [col[0] if col else 1] * abs(delta))
     n = tag if tag is not None else 1 if layout is not None else len(samples)
     m.header.frame_id = f"{FUZZ}:{n}:{next(_batch_tag)}"  # (unique: SampleSpy.deliver)
-    return m
+    return sign_as("plant", PMU_BATCH_KIND, m)  # its entries are the supervisor's to judge
+
+
+PMU_BATCH_KIND = "PmuBatch"
+SIGNERS: dict = {}  #: key name -> Signer, from the module graph's key ring (fixture g)
+
+
+def sign_as(name: str, kind: str, msg):
+    """Sign ``msg`` as the graph's ``name`` would (a well-formed input must pass the
+    authentication to reach the checks behind it; test_message_auth fuzzes the signatures)."""
+    from tac.runtime import auth
+
+    kinds = {"PmuBatch": auth.PMU_BATCH, "PmuFrame": auth.PMU_FRAME,
+             "DcStatus": auth.DC_STATUS, "FaultEvent": auth.FAULT_EVENT}
+    return auth.sign_message(SIGNERS.get(name), kinds[kind], msg)
 
 
 def test_supervisor_drops_and_counts_every_malformed_batch(g):

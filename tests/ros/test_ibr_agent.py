@@ -16,16 +16,16 @@ pytestmark = pytest.mark.ros
 def signer(tac_keys):
     from tac.runtime.auth import load_signer
 
-    return load_signer(tac_keys.private)
+    return load_signer(tac_keys.private("coordinator"))
 
 
 @pytest.fixture
 def agent(ros, tac_keys):
-    """Factory: an agent of dc7 holding the test's public key (unless verify_key is given)."""
+    """Factory: an agent of dc7 with its keys from the test's ring (unless given)."""
     from tac_ibr_agents.ibr_agent_node import IbrAgentNode
 
     def make(**params):
-        values = {"dc_id": "dc7", "verify_key": str(tac_keys.public), **params}
+        values = {"dc_id": "dc7", **tac_keys.params("dc7"), **params}
         overrides = [Parameter(k, value=v) for k, v in values.items()]
         return ros.add(IbrAgentNode(context=ros.context, parameter_overrides=overrides))
     return make
@@ -118,12 +118,14 @@ def test_unsigned_forged_and_replayed_commands_are_refused_with_an_error(ros, ag
     pub.publish(altered)
     pub.publish(good)  # the genuine command, replayed
     pub.publish(_cmd(node, 0.0, decision=1, signer=signer))  # an older decision
-    for words in (["unsigned"], ["wrong key id"], ["bad signature"],
-                  ["replayed", "decision 2"], ["replayed", "older"]):
+    for words in (["unsigned"], ["wrong key id"], ["bad signature"], ["replayed", "decision 2"]):
         assert ros.spin_until(lambda w=words: _errors(diags, "/ibr/dc7/q_cmd", *w), 5.0), words
-    st = _errors(diags, "older")[-1]
+    # the second replay within the report period is counted, held for the next report
+    assert ros.spin_until(lambda: a.diag.rejected == 5, 5.0)
+    assert a.diag.refusals.held("/ibr/dc7/q_cmd") == 1
+    st = _errors(diags, "replayed")[-1]
     kv = {v.key: v.value for v in st.values}
-    assert kv["topic"] == "/ibr/dc7/q_cmd" and kv["rejected_total"] == "5"
+    assert kv["topic"] == "/ibr/dc7/q_cmd" and kv["rejected_total"] == "4"
     ros.spin_for(0.3)
     assert (a.core.q, a.core.decision_id) == (1.0, 2)  # never applied
     assert statuses[-1].applied_q == 1.0 and statuses[-1].decision_id == 2
@@ -135,7 +137,8 @@ def test_an_agent_without_a_key_refuses_to_start_unless_insecure(ros):
     from tac.errors import ConfigError
     from tac_ibr_agents.ibr_agent_node import IbrAgentNode
 
-    with pytest.raises(ConfigError, match="no verify_key given.*insecure:=true"):
+    with pytest.raises(ConfigError, match="no signing_key and no trusted_keys given.*"
+                       "insecure:=true"):
         IbrAgentNode(context=ros.context, parameter_overrides=[Parameter("dc_id", value="dc7")])
     probe = ros.node("probe")
     diags = []
@@ -147,12 +150,22 @@ def test_an_agent_without_a_key_refuses_to_start_unless_insecure(ros):
                           8.0), "no insecure WARN on /diagnostics"
 
 
-def test_a_bad_key_file_refuses_to_start_naming_it(ros, tmp_path):
+def test_a_bad_key_file_refuses_to_start_naming_it(ros, tmp_path, tac_keys):
+    import shutil
+
     from tac.errors import ConfigError
     from tac_ibr_agents.ibr_agent_node import IbrAgentNode
 
-    bad = tmp_path / "coordinator.pub"
+    ring = tmp_path / "ring"
+    shutil.copytree(tac_keys.dir, ring)
+    bad = ring / "coordinator.pub"
     bad.write_text("not a key")
-    with pytest.raises(ConfigError, match=f"verify_key: public key file {bad}: not a PEM"):
+    with pytest.raises(ConfigError, match=f"trusted_keys: public key file {bad}: not a PEM"):
         IbrAgentNode(context=ros.context, parameter_overrides=[
-            Parameter("dc_id", value="dc7"), Parameter("verify_key", value=str(bad))])
+            Parameter("dc_id", value="dc7"), Parameter("signing_key", value=str(ring / "dc7.key")),
+            Parameter("trusted_keys", value=str(ring))])
+    with pytest.raises(ConfigError, match="signing_key: private key file .*dc7.pub: is a public "
+                                          "key; signing_key takes the private key"):
+        IbrAgentNode(context=ros.context, parameter_overrides=[
+            Parameter("dc_id", value="dc7"), Parameter("signing_key", value=str(ring / "dc7.pub")),
+            Parameter("trusted_keys", value=str(ring))])

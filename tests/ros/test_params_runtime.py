@@ -24,11 +24,11 @@ def test_read_only_refused_tunable_applied(ros, tac_keys):
     from tac_ibr_agents.ibr_agent_node import IbrAgentNode
     from tac_supervisor.supervisor_node import SupervisorNode
 
-    sup = ros.add(SupervisorNode(context=ros.context))
-    agent = ros.add(IbrAgentNode(context=ros.context,
-                                 parameter_overrides=[Parameter("dc_id", value="dc7"),
-                                                      Parameter("verify_key",
-                                                                value=str(tac_keys.public))]))
+    sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in tac_keys.params("supervisor").items()]))
+    agent = ros.add(IbrAgentNode(context=ros.context, parameter_overrides=[
+        Parameter("dc_id", value="dc7"),
+        *[Parameter(k, value=v) for k, v in tac_keys.params("dc7").items()]]))
     probe = ros.node("param_probe")
     (r,) = _set(ros, probe, "/supervisor", repair_method="none")
     assert not r.successful and "read-only" in r.reason
@@ -50,7 +50,8 @@ def test_read_only_refused_tunable_applied(ros, tac_keys):
 def test_descriptors_carry_description_and_range(ros):
     from tac_supervisor.supervisor_node import SupervisorNode
 
-    sup = ros.add(SupervisorNode(context=ros.context))
+    sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
+        Parameter("insecure", value=True)]))
     d = sup.describe_parameter("lag_time_s")
     assert "deadline" in d.description and not d.read_only
     assert d.floating_point_range[0].from_value == 0.0

@@ -12,7 +12,12 @@ from rclpy.parameter import Parameter
 pytestmark = [pytest.mark.ros, pytest.mark.andes]
 
 
-def _nodes(ros, repo, intake: str = "batch"):
+def _keys(ring, name: str) -> list:
+    """A node's key parameters from the test's key ring."""
+    return [Parameter(k, value=v) for k, v in ring.params(name).items()]
+
+
+def _nodes(ros, repo, ring, intake: str = "batch"):
     from tac_grid_sim.grid_sim_node import GridSimNode
     from tac_supervisor.supervisor_node import SupervisorNode
 
@@ -20,10 +25,11 @@ def _nodes(ros, repo, intake: str = "batch"):
     sim = ros.add(GridSimNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
         Parameter("real_time_factor", value=2.0), Parameter("horizon_s", value=4.0),
-        Parameter("fault_bus", value=8)]))
+        Parameter("fault_bus", value=8), *_keys(ring, "plant")]))
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
         Parameter("case", value="kundur"), Parameter("pmu_config", value=imp),
-        Parameter("pmu_intake", value=intake), Parameter("use_sim_time", value=True)]))
+        Parameter("pmu_intake", value=intake), Parameter("use_sim_time", value=True),
+        *_keys(ring, "supervisor")]))
     return sim, sup
 
 
@@ -70,12 +76,12 @@ def test_frames_complete_under_drops(tac_graph, repo):
     assert 0.15 < drop < 0.30
 
 
-def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):
+def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo, tac_keys):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tac_msgs.msg import PmuSample
 
-    _, sup = _nodes(ros, repo, "per_pmu")
+    _, sup = _nodes(ros, repo, tac_keys, "per_pmu")
     probe = ros.node("probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
@@ -89,7 +95,7 @@ def test_malformed_sample_is_dropped_with_a_diagnostic(ros, repo):
                                       for d in diags) or pub.publish(bad) or False, 5.0)
 
 
-def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
+def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo, tac_keys):
     """One PmuBatch with a good sample and a bad one: the bad one is dropped, named by its
     index and PMU, the good one taken; a batch whose arrays disagree is dropped whole."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -97,7 +103,7 @@ def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
     from tac_msgs.msg import PmuBatch
     from tac_ros import qos
 
-    sim, sup = _nodes(ros, repo)
+    sim, sup = _nodes(ros, repo, tac_keys)
     probe = ros.node("probe")
     diags = []
     probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
@@ -113,6 +119,9 @@ def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
                  stat=[0, 0], flow_count=[len(pmu6.flows), 1],
                  flow_ids=[*pmu6.flows, "no-such-line"], flow_mw=[1.0] * (len(pmu6.flows) + 1))
     m.header.stamp.sec, m.header.stamp.nanosec = sec, ns
+    from tac.runtime.auth import PMU_BATCH, load_signer, sign_message
+
+    sign_message(load_signer(tac_keys.private("plant")), PMU_BATCH, m)  # as the plant
 
     def said(text):
         return any(text in s.message for d in diags for s in d.status)
@@ -128,13 +137,13 @@ def test_a_bad_batch_entry_costs_that_entry_and_a_broken_batch_all(ros, repo):
                           or pub.publish(broken) or ros.spin_for(0.05) or False, 5.0)
 
 
-def test_the_plant_publishes_a_pmu_topic_only_while_someone_listens(ros, repo):
+def test_the_plant_publishes_a_pmu_topic_only_while_someone_listens(ros, repo, tac_keys):
     """Every step's samples go out in one PmuBatch; a PMU's own topic carries its samples only
     while it has a subscriber (a recorder, a viewer, a supervisor reading per-PMU topics)."""
     from tac_msgs.msg import PmuBatch, PmuSample
     from tac_ros import qos
 
-    sim, _ = _nodes(ros, repo)
+    sim, _ = _nodes(ros, repo, tac_keys)
     calls = {pid: 0 for pid in ("pmu6", "pmu7")}
     for pid in calls:
         real = sim.pmu_pubs[pid].publish
@@ -149,12 +158,13 @@ def test_the_plant_publishes_a_pmu_topic_only_while_someone_listens(ros, repo):
     assert any("pmu7" in b.pmu_ids for b in batches)
 
 
-def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, repo):
+def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, repo, tac_keys):
     """A supervisor started into a running graph gets samples before its first /clock (its sim
     time reads 0): not taken, no "ahead" drop per sample; once the clock comes it takes them."""
     from rosgraph_msgs.msg import Clock
 
     from tac.pmu import PmuSample as CoreSample
+    from tac.runtime.auth import PMU_BATCH, load_signer, sign_message
     from tac.runtime.pmu_batch import pack
     from tac_msgs.msg import PmuBatch
     from tac_ros import qos
@@ -162,7 +172,9 @@ def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, r
     from tac_supervisor.supervisor_node import SupervisorNode
 
     sup = ros.add(SupervisorNode(context=ros.context, parameter_overrides=[
-        Parameter("case", value="kundur"), Parameter("use_sim_time", value=True)]))
+        Parameter("case", value="kundur"), Parameter("use_sim_time", value=True),
+        *_keys(tac_keys, "supervisor")]))
+    plant = load_signer(tac_keys.private("plant"))
     c = sup.pmus["pmu6"]
     probe = ros.node("probe")
     pub = probe.create_publisher(PmuBatch, "/grid/pmu_batch", qos.PMU)
@@ -173,7 +185,7 @@ def test_samples_before_the_first_clock_are_counted_not_reported_as_ahead(ros, r
     def batch(t):
         s = CoreSample(c.pmu_id, int(t * 60), c.bus, t, 60.0, 0.0, 1.0, 0.0, tuple(c.flows),
                        np.ones(len(c.flows)))
-        return pack([s], t, PmuBatch())
+        return sign_message(plant, PMU_BATCH, pack([s], t, PmuBatch()))
     assert ros.spin_until(lambda: sup.app.before_clock >= 3 or pub.publish(batch(41.0)) or False, 5.0)
     assert sup.diag.dropped == 0 and sup.samples_in >= 3
     clock.publish(Clock(clock=to_stamp(41.05)))

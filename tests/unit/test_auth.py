@@ -17,7 +17,7 @@ from tac.runtime.auth import (
     check_keypair,
     command_bytes,
     decision_bytes,
-    ephemeral_keypair,
+    ephemeral_keyring,
     load_public_key,
     load_signer,
     verify_decision,
@@ -159,9 +159,9 @@ def test_key_pair_files_round_trip_with_private_mode_0600(tmp_path):
 
 
 def test_ephemeral_key_pair_lives_in_a_private_temp_folder():
-    kp = ephemeral_keypair()
-    assert oct(kp.private.parent.stat().st_mode & 0o777) == "0o700"
-    assert load_signer(kp.private).key_id == kp.key_id
+    ring = ephemeral_keyring(["coordinator", "dc6"])
+    assert oct(ring.dir.stat().st_mode & 0o777) == "0o700"
+    assert load_signer(ring.private("dc6")).key_id == ring.key_ids["dc6"]
 
 
 def test_bad_key_files_name_the_file_and_the_reason(tmp_path):
@@ -180,8 +180,9 @@ def test_bad_key_files_name_the_file_and_the_reason(tmp_path):
     os.chmod(kp.private, 0o600)
     with pytest.raises(KeyFileError, match="not a PEM private key"):
         load_signer(_private(tmp_path, "junk.key", b"hello"))
-    with pytest.raises(KeyFileError, match="not a PEM private key"):  # the public one given
-        load_signer(_private(tmp_path, "pub.key", kp.public.read_bytes()))
+    # the public one given: named first, before its mode
+    with pytest.raises(KeyFileError, match="is a public key; signing_key takes the private"):
+        load_signer(kp.public)
     with pytest.raises(KeyFileError, match="not a PEM public key"):
         load_public_key(kp.private)
     with pytest.raises(KeyFileError, match="not Ed25519"):

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from tac.errors import ConfigError
-from tac_ros.params import PARAMS_BY_EXECUTABLE, describe, load_params_file, params_file_values
+from tac_ros.params import KEYS, PARAMS_BY_EXECUTABLE, describe, load_params_file, params_file_values
 
 NODES = {"grid_sim": "/grid_sim", "supervisor": "/supervisor", "coordinator": "/coordinator",
          "ibr_agent": "/ibr/dc6/ibr_agent", "view": "/view"}
@@ -22,7 +22,8 @@ def test_shipped_case_file_gives_every_node_its_full_parameters(repo, case, exec
     params = load_params_file(path, model, NODES[executable])
     raw = params_file_values(path, NODES[executable])
     shared = {"case"} - set(describe(model))  # the graph's case, for nodes that have one
-    assert set(raw) - {"use_sim_time"} - shared == set(describe(model)) - {"dc_id"}  # dc_id: per agent
+    # dc_id: per agent; the keys: per node, from the graph file's keys or the command line
+    assert set(raw) - {"use_sim_time"} - shared == set(describe(model)) - {"dc_id"} - set(KEYS)
     assert getattr(params, "case", case) == case  # the view has no case: it serves any graph
     assert raw["use_sim_time"] is (executable != "grid_sim")
     doc = yaml.safe_load(path.read_text())

@@ -27,7 +27,7 @@ from tac.errors import ConfigError
 from tac.latency import Latency
 from tac.runtime import message_checks as checks
 from tac.runtime import topics
-from tac.runtime.auth import Signer
+from tac.runtime.auth import KEY_PLANT, KEY_SUPERVISOR, MessageVerifier, Signer, refusals
 from tac.runtime.capture import CapturedY0, FeatureCapture
 from tac.runtime.clock import clock_mismatch, stamp_s, to_ns
 from tac.runtime.confirm import CommandTracker
@@ -103,6 +103,11 @@ class CoordinatorApp:
         self.buses = buses
         self.events = checks.FaultEvents()  # event ids only move forward
         self.status_order = checks.InOrder()  # per DC, statuses never go back in time
+        #: the senders' keys (tac.runtime.auth): each agent's statuses, the plant's events, the
+        #: supervisor's frames; None: insecure, taken unchecked
+        self.status_auth: MessageVerifier | None = None
+        self.event_auth: MessageVerifier | None = None
+        self.frame_auth: MessageVerifier | None = None
         self.decision_id = 0
         self.event_id = 0
         self.decided_event = 0
@@ -120,10 +125,16 @@ class CoordinatorApp:
 
     # -- inputs ------------------------------------------------------------------------------
     def on_status(self, dc: str, msg, now: float) -> list:
-        """A DcStatus on ``dc``'s topic: the roster, the decision ids, the confirmations."""
+        """A DcStatus on ``dc``'s topic, signed by its agent: the roster, the decision ids, the
+        confirmations."""
         topic, sent = topics.dc_status(dc), stamp_s(msg.header.stamp)
-        why = (checks.dc_status(msg, dc, self.dc_ids, now)
-               or self.status_order.check(dc, sent))
+        why = checks.dc_status(msg, dc, self.dc_ids, now)
+        if why is not None:
+            return [Dropped(topic, why)]
+        refused = refusals(self.status_auth, dc, msg, now, topic)
+        if refused is not None:
+            return refused
+        why = self.status_order.check(dc, sent)
         if why is not None:
             return [Dropped(topic, why)]
         why = clock_mismatch(sent, now)
@@ -143,10 +154,15 @@ class CoordinatorApp:
         return [] if act is None else self._confirm(act, now)
 
     def on_event(self, msg, now: float) -> list:
-        """A FaultEvent: APPLIED freezes y01's window; CLEARED opens y02's span and the
-        deadline (a decision is taken as soon as the span's frames are in)."""
-        why = (checks.fault_event(msg, now, self.buses)
-               or self.events.check(msg.kind, msg.event_id))
+        """A FaultEvent, signed by the plant: APPLIED freezes y01's window; CLEARED opens y02's
+        span and the deadline (a decision is taken as soon as the span's frames are in)."""
+        why = checks.fault_event(msg, now, self.buses)
+        if why is not None:
+            return [Dropped(EVENTS, why)]
+        refused = refusals(self.event_auth, KEY_PLANT, msg, now, EVENTS)
+        if refused is not None:  # not the plant's: no decision is triggered
+            return refused
+        why = self.events.check(msg.kind, msg.event_id)
         if why is not None:
             return [Dropped(EVENTS, why)]
         why = clock_mismatch(stamp_s(msg.header.stamp), now)
@@ -167,10 +183,14 @@ class CoordinatorApp:
         return out
 
     def on_frame(self, msg, now: float) -> list:
-        """A PmuFrame of the supervisor: into the capture; y0 complete -> the decision."""
+        """A PmuFrame signed by the supervisor: into the capture; y0 complete -> the
+        decision."""
         why = checks.pmu_frame(msg, now)
         if why is not None:
             return [Dropped(FRAMES, why)]
+        refused = refusals(self.frame_auth, KEY_SUPERVISOR, msg, now, FRAMES)
+        if refused is not None:
+            return refused
         out = self._check_channels(list(msg.channel_names))
         t = stamp_s(msg.header.stamp)
         why = clock_mismatch(t, now)

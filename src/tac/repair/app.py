@@ -18,6 +18,7 @@ from tac.pmu import PmuSample as CoreSample
 from tac.repair.supervisor import Frame, Supervisor
 from tac.runtime import message_checks as checks
 from tac.runtime import pmu_batch, topics
+from tac.runtime.auth import KEY_PLANT, MessageVerifier, refusals
 from tac.runtime.clock import clock_mismatch, stamp_s
 from tac.runtime.effects import ClockMismatch, Dropped, Level, Log, Publish, Report
 
@@ -31,16 +32,23 @@ class SupervisorApp:
         self.samples_in = 0  #: every sample that arrived, whatever became of it
         self.frames_sent = 0
         self.before_clock = 0  #: samples received before this node's first /clock
+        self.batch_auth: MessageVerifier | None = None  #: the plant's key; None: insecure
 
     # -- intake: a message -> its samples (each malformed one dropped, said so) ---------------
-    def batch_samples(self, msg, now: float | None = None) -> tuple[list[CoreSample], list]:
-        """The batch's samples, or none (a broken layout; ``now``, not under lockstep: a stamp
+    def batch_samples(self, msg, now: float | None = None, received: float | None = None
+                      ) -> tuple[list[CoreSample], list]:
+        """The batch's samples, or none (a broken layout; not signed by the plant, checked
+        against the node's clock ``received``, or ``now``; ``now``, not under lockstep: a stamp
         on another time base, checked once: the plant stamps a batch and its samples on one
         clock); every entry dropped is said so."""
         self.samples_in += len(msg.pmu_ids)
         why = checks.pmu_batch(msg, now)
         if why is not None:
             return [], [Dropped(topics.PMU_BATCH, why)]
+        at = now if received is None else received
+        refused = refusals(self.batch_auth, KEY_PLANT, msg, at or 0.0, topics.PMU_BATCH)
+        if refused is not None:
+            return [], refused
         if now is not None:
             why = clock_mismatch(stamp_s(msg.header.stamp), now)
             if why is not None:

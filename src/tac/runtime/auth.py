@@ -60,7 +60,6 @@ from tac.errors import ConfigError
 from tac.runtime.clock import NS
 
 DEFAULT_WINDOW_S = 2.0  #: sim s a command's stamp may be off the agent's clock, either way
-PRIVATE_NAME, PUBLIC_NAME = "coordinator.key", "coordinator.pub"
 _CMD_TAG = b"TAC1/SwitchCommand\0"
 _DECISION_TAG = b"TAC1/CoordinationDecision\0"
 
@@ -155,6 +154,9 @@ def load_signer(path: str | Path) -> Signer:
     path = Path(path)
     what = "private key file"
     data = _read(path, what)
+    if b"-----BEGIN PUBLIC KEY-----" in data:
+        raise KeyFileError(f"{what} {path}: is a public key; signing_key takes the private key "
+                           f"(the .key file beside it, not the .pub)")
     mode = stat.S_IMODE(path.stat().st_mode)
     if mode & 0o077:
         raise KeyFileError(f"{what} {path}: mode {mode:04o} lets group/others at it: run "
@@ -199,31 +201,92 @@ class KeyPair:
     key_id: str
 
 
-def write_keypair(out_dir: str | Path, force: bool = False, signer: Signer | None = None
-                  ) -> KeyPair:
-    """A new key pair in ``out_dir``: ``coordinator.key`` (mode 0600, created so, never widened)
-    and ``coordinator.pub``. Refuses to overwrite unless ``force``."""
+def _writable_folder(out: Path) -> None:
+    """Make ``out`` (and its parents), or say why it cannot be: a clear error naming it."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise KeyFileError(f"key folder {out}: cannot be made: {exc.strerror or exc}") from None
+    if not out.is_dir():
+        raise KeyFileError(f"key folder {out}: not a folder")
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise KeyFileError(f"key folder {out}: not writable by this user")
+
+
+def write_keypair(out_dir: str | Path, force: bool = False, signer: Signer | None = None,
+                  name: str = "coordinator") -> KeyPair:
+    """A new key pair in ``out_dir``: ``<name>.key`` (mode 0600, created so, never widened)
+    and ``<name>.pub``. Refuses to overwrite unless ``force``; a folder that cannot be made or
+    written is named, and nothing is written."""
     serialization, _ = _crypto()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    priv, pub = out / PRIVATE_NAME, out / PUBLIC_NAME
+    _writable_folder(out)
+    priv, pub = out / f"{name}.key", out / f"{name}.pub"
     if not force:
         for p in (priv, pub):
             if p.exists():
                 raise KeyFileError(f"{p}: exists; give --force to replace the key pair (every "
-                                   "agent must then get the new public key)")
+                                   "node holding its public key must then get the new one)")
     s = signer or Signer.generate()
     pem = s.key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
                               serialization.NoEncryption())
     if force:
         priv.unlink(missing_ok=True)
-    fd = os.open(priv, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "wb") as f:
-        f.write(pem)
-    os.chmod(priv, 0o600)  # whatever the umask
-    pub.write_bytes(s.public_key.public_bytes(serialization.Encoding.PEM,
-                                              serialization.PublicFormat.SubjectPublicKeyInfo))
+    try:
+        fd = os.open(priv, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(pem)
+        os.chmod(priv, 0o600)  # whatever the umask
+        pub.write_bytes(s.public_key.public_bytes(
+            serialization.Encoding.PEM, serialization.PublicFormat.SubjectPublicKeyInfo))
+    except OSError as exc:
+        raise KeyFileError(f"key folder {out}: cannot write {exc.filename or name}: "
+                           f"{exc.strerror or exc}") from None
     return KeyPair(priv, pub, s.key_id)
+
+
+# -- key rings: one key pair per node of a graph --------------------------------------------
+KEY_COORDINATOR, KEY_PLANT, KEY_SUPERVISOR = "coordinator", "plant", "supervisor"  #: key names of the roles
+
+
+def ring_names(dc_ids: Sequence[str]) -> list[str]:
+    """The key pairs a graph needs: the coordinator's, the plant's, the supervisor's, and one
+    per agent, named by its DC."""
+    return [KEY_COORDINATOR, KEY_PLANT, KEY_SUPERVISOR, *dc_ids]
+
+
+@dataclass(frozen=True)
+class KeyRing:
+    """A folder of key pairs, ``<name>.key`` (0600) and ``<name>.pub``: each node takes its own
+    private key (``signing_key``) and the folder for the public keys it trusts
+    (``trusted_keys``; only ``*.pub`` files are read from it)."""
+
+    dir: Path
+    key_ids: dict[str, str]
+
+    def private(self, name: str) -> Path:
+        return self.dir / f"{name}.key"
+
+    def public(self, name: str) -> Path:
+        return self.dir / f"{name}.pub"
+
+    def params(self, name: str) -> dict[str, str]:
+        """The node parameters of the node that signs as ``name``."""
+        return {"signing_key": str(self.private(name)), "trusted_keys": str(self.dir)}
+
+
+def write_keyring(out_dir: str | Path, names: Sequence[str], force: bool = False) -> KeyRing:
+    """A key pair per name in ``out_dir`` (refused, before anything is written, where one
+    exists and not ``force``)."""
+    out = Path(out_dir)
+    _writable_folder(out)
+    if not force:
+        for n in names:
+            for p in (out / f"{n}.key", out / f"{n}.pub"):
+                if p.exists():
+                    raise KeyFileError(f"{p}: exists; give --force to replace the graph's keys "
+                                       "(every node must then get the new ones)")
+    return KeyRing(out, {n: write_keypair(out, force, name=n).key_id for n in names})
 
 
 _EPHEMERAL: list[Path] = []
@@ -234,15 +297,15 @@ def _remove_ephemeral() -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-def ephemeral_keypair() -> KeyPair:
-    """A key pair for one run (``keys: auto``): a fresh private temp folder (0700), removed when
-    this process exits. Nodes read their key when they start, respawned ones too, so the folder
+def ephemeral_keyring(names: Sequence[str]) -> KeyRing:
+    """A key ring for one run (``keys: auto``): a fresh private temp folder (0700), removed when
+    this process exits. Nodes read their keys when they start, respawned ones too, so the folder
     lives as long as the launcher."""
     d = Path(tempfile.mkdtemp(prefix="tac-keys-"))
     if not _EPHEMERAL:
         atexit.register(_remove_ephemeral)
     _EPHEMERAL.append(d)
-    return write_keypair(d)
+    return write_keyring(d, names)
 
 
 def check_keypair(private: str | Path, public: str | Path) -> str:
@@ -253,6 +316,192 @@ def check_keypair(private: str | Path, public: str | Path) -> str:
         raise KeyFileError(f"public key file {public} (key id {key_id_of(pk)}) does not belong "
                            f"to private key file {private} (key id {s.key_id})")
     return s.key_id
+
+
+def check_keyring(folder: str | Path, names: Sequence[str]) -> KeyRing:
+    """Every named pair there, loading and belonging together (a graph's lasting keys, checked
+    before any node starts)."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise KeyFileError(f"key folder {d}: missing (make it with `tac keys init --graph FILE`)")
+    return KeyRing(d, {n: check_keypair(d / f"{n}.key", d / f"{n}.pub") for n in names})
+
+
+def load_trusted(folder: str | Path, names: Sequence[str]) -> dict[str, object]:
+    """The public keys ``<name>.pub`` of ``folder`` a node trusts, by name; a missing one is
+    named (which node's key it is, and where it was looked for)."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise KeyFileError(f"trusted key folder {d}: missing or not a folder")
+    out = {}
+    for n in names:
+        p = d / f"{n}.pub"
+        if not p.exists():
+            raise KeyFileError(f"trusted key folder {d}: no {p.name} (the public key of {n}; "
+                               f"`tac keys init --graph FILE` makes one per node of the graph)")
+        out[n] = load_public_key(p)
+    return out
+
+
+# -- signed statuses, events, frames and batches ---------------------------------------------
+def _field(msg, path: str):
+    for part in path.split("."):
+        msg = getattr(msg, part)
+    return msg
+
+
+def _num_array(v, dtype: str) -> bytes:
+    import numpy as np
+
+    a = np.frombuffer(bytes(v), np.uint8) if isinstance(v, (bytes, bytearray)) else \
+        np.asarray(v)
+    a = a.astype(dtype, copy=False).reshape(-1)
+    return struct.pack(">I", a.size) + a.tobytes()
+
+
+def _scalar(code: str):
+    return lambda v: struct.pack(f">{code}", v)
+
+
+def _array(dtype: str):
+    return lambda v: _num_array(v, dtype)
+
+
+_PACK = {"s": _str, "?": lambda v: struct.pack(">B", bool(v)),
+         "S": lambda v: struct.pack(">I", len(v)) + b"".join(_str(x) for x in v),
+         **{c: _scalar(c) for c in "BHIiQd"},
+         **{f"{c}[]": _array(dt) for c, dt in (("B", ">u1"), ("H", ">u2"), ("I", ">u4"),
+                                                ("i", ">i4"), ("Q", ">u8"), ("d", ">f8"))}}
+
+
+@dataclass(frozen=True)
+class SignedKind:
+    """A message type whose every field is signed: the domain tag ``TAC1/<name>``, the key id,
+    then each field in this order (``fields``: attribute path, format: ``s`` string, ``S``
+    string list, ``?`` bool, a struct code, or ``<code>[]`` an array), then the header stamp
+    (i64 ns). The bytes are read from the message object itself, on both sides. ``repeats``:
+    its sender may send the same message twice at one stamp (an agent's status while sim time
+    stands still), so a copy of one taken is skipped quietly; otherwise a copy is a replay."""
+
+    name: str
+    fields: tuple[tuple[str, str], ...]
+    repeats: bool = False
+
+    def bytes_of(self, key_id: str, msg) -> bytes:
+        st = msg.header.stamp
+        parts = [b"TAC1/", self.name.encode(), b"\0", _str(key_id)]
+        parts += [_PACK[fmt](_field(msg, path)) for path, fmt in self.fields]
+        parts.append(struct.pack(">q", stamp_ns(st.sec, st.nanosec)))
+        return b"".join(parts)
+
+
+DC_STATUS = SignedKind("DcStatus", (
+    ("header.frame_id", "s"), ("dc_id", "s"), ("applied_q", "d"), ("in_service", "?"),
+    ("decision_id", "Q"), ("p_osc_pu", "d"), ("p_ref_pu", "d"), ("command_latency_s", "d")),
+    repeats=True)
+FAULT_EVENT = SignedKind("FaultEvent", (
+    ("header.frame_id", "s"), ("event_id", "Q"), ("kind", "B"), ("bus", "i"),
+    ("fault_time_s", "d"), ("clear_time_s", "d")))
+PMU_FRAME = SignedKind("PmuFrame", (
+    ("header.frame_id", "s"), ("frame_index", "Q"), ("channel_names", "S"), ("values", "d[]"),
+    ("quality", "B[]"), ("repair_count", "I"), ("worst_latency_s", "d")))
+PMU_BATCH = SignedKind("PmuBatch", (
+    ("header.frame_id", "s"), ("pmu_ids", "S"), ("stamp_sec", "i[]"), ("stamp_nanosec", "I[]"),
+    ("seq", "Q[]"), ("bus", "i[]"), ("frequency_hz", "d[]"), ("rocof_hz_s", "d[]"),
+    ("voltage_pu", "d[]"), ("voltage_angle_rad", "d[]"), ("stat", "H[]"), ("flow_count", "H[]"),
+    ("flow_ids", "S"), ("flow_mw", "d[]")))
+
+
+def sign_message(signer: Signer | None, kind: SignedKind, msg):
+    """Fill ``msg.key_id`` and ``msg.signature`` (every other field, header stamp included,
+    set first); unchanged when ``signer`` is None (insecure). Returns ``msg``."""
+    if signer is not None:
+        msg.key_id = signer.key_id
+        msg.signature = signer.key.sign(kind.bytes_of(signer.key_id, msg))
+    return msg
+
+
+DUPLICATE = "duplicate"  #: a copy of a message already taken: skipped, counted, not an error
+
+
+@dataclass
+class MessageVerifier:
+    """A receiver's check of one kind of signed message from its known senders (``keys``: the
+    sender's name, e.g. the DC or ``plant``, -> its public key). :meth:`check` says, in this
+    order: ``unsigned``; ``wrong key id`` (not the key of the sender it claims to be, e.g. an
+    agent's key on another DC's topic); ``bad signature`` (forged, or altered after signing);
+    ``stale`` / ``future`` (stamp more than ``window_s`` off the receiver's clock: a replay to a
+    receiver that has no order state yet, a restarted one); ``replayed`` (stamped before the
+    last message taken from that sender, or a copy of one taken). A copy of a status (a kind
+    that ``repeats``) returns :data:`DUPLICATE` instead: skipped, it says nothing new. None:
+    take it."""
+
+    kind: SignedKind
+    keys: dict[str, object]
+    window_s: float = DEFAULT_WINDOW_S
+    key_ids: dict[str, str] = field(default_factory=dict)
+    last: dict[str, tuple[int, set[bytes]]] = field(default_factory=dict)
+    accepted: int = 0
+    duplicates: int = 0
+    rejected: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.window_s > 0 and math.isfinite(self.window_s)):
+            raise ConfigError(f"{self.kind.name} stamp window {self.window_s!r} s: must be > 0")
+        self.key_ids = {n: key_id_of(k) for n, k in self.keys.items()}
+
+    def check(self, sender: str, msg, now_ns: int) -> str | None:
+        why = self._why(sender, msg, int(now_ns))
+        if why is None:
+            self.accepted += 1
+        elif why == DUPLICATE:
+            self.duplicates += 1
+        else:
+            self.rejected += 1
+        return why
+
+    def _why(self, sender: str, msg, now: int) -> str | None:
+        from cryptography.exceptions import InvalidSignature
+
+        what = self.kind.name
+        sig = bytes(msg.signature)
+        if not sig:
+            return f"unsigned {what} (no signature)"
+        want = self.key_ids.get(sender)
+        if want is None:
+            return f"{what} from {sender!r}, whose key this node does not hold"
+        if msg.key_id != want:
+            return f"wrong key id {msg.key_id!r} ({sender}'s key is {want!r})"
+        try:
+            signed = self.kind.bytes_of(msg.key_id, msg)
+        except (struct.error, TypeError, ValueError, OverflowError, AttributeError) as exc:
+            return f"bad signature (a field cannot be encoded: {exc})"
+        try:
+            self.keys[sender].verify(sig, signed)
+        except (InvalidSignature, ValueError):
+            return f"bad signature (forged or altered {what})"
+        st = msg.header.stamp
+        stamp = stamp_ns(st.sec, st.nanosec)
+        age = (now - stamp) / NS
+        if abs(age) > self.window_s:
+            side = "stale" if age > 0 else "future"
+            note = " (sent before its node had the graph's clock)" if stamp == 0 else ""
+            return (f"{side} stamp: t={stamp / NS:.3f} s is {abs(age):.3f} s "
+                    f"{'before' if age > 0 else 'after'} this node's clock (window "
+                    f"{self.window_s:g} s){note}")
+        last = self.last.get(sender)
+        if last is not None:
+            if stamp < last[0]:
+                return (f"replayed: stamped t={stamp / NS:.3f} s, before the last {what} taken "
+                        f"from {sender} (t={last[0] / NS:.3f} s)")
+            if stamp == last[0]:
+                if sig in last[1]:
+                    return DUPLICATE if self.kind.repeats else (
+                        f"replayed: a copy of a {what} already taken (t={stamp / NS:.3f} s)")
+                last[1].add(sig)
+                return None
+        self.last[sender] = (stamp, {sig})
+        return None
 
 
 # -- verification ------------------------------------------------------------------------------
@@ -353,3 +602,19 @@ class CommandVerifier:
                 self.retransmissions += 1
         self.last[dc_id] = _Last(decision_id, q, stamp)
         return None
+
+
+def refusals(verifier: MessageVerifier | None, sender: str, msg, now_s: float, topic: str
+             ) -> list | None:
+    """A role application's check of a signed input: None, take it (always when ``verifier``
+    is None: insecure); else the effects of not taking it: none for a duplicate, a Refused
+    (ERROR on /diagnostics, rate-limited) with the reason otherwise."""
+    from tac.runtime.clock import to_ns
+    from tac.runtime.effects import Refused
+
+    if verifier is None:
+        return None
+    why = verifier.check(sender, msg, to_ns(now_s))
+    if why is None:
+        return None
+    return [] if why == DUPLICATE else [Refused(topic, why)]

@@ -66,8 +66,8 @@ class ClockMismatch(Refusal):
 
 
 class Refused(Refusal):
-    """A command refused by authentication (unsigned, forged, replayed, stale): counted, ERROR
-    in the log and on /diagnostics."""
+    """A message refused by authentication (unsigned, forged, replayed, stale): counted, ERROR
+    in the log and on /diagnostics, rate-limited per topic (tac.runtime.refusal_log)."""
 
 
 @dataclass(frozen=True)

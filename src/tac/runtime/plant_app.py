@@ -19,6 +19,7 @@ from tac.errors import SimulationError, TacError
 from tac.grid.fault import Fault
 from tac.runtime import message_checks as checks
 from tac.runtime import topics
+from tac.runtime.auth import MessageVerifier, refusals
 from tac.runtime.clock import clock_mismatch, stamp_s
 from tac.runtime.effects import ClockMismatch, Dropped, Level, Log, Publish, Report
 from tac.runtime.plant import PlantLoop
@@ -97,6 +98,7 @@ class PlantApp:
         self.pace = Pace(real_time_factor, step_s)
         self.buses = set(case.network["buses"])
         self.status_order = checks.InOrder()  # per DC: an older status never undoes a newer
+        self.status_auth: MessageVerifier | None = None  #: each agent's key; None: insecure
         self.heard: set[str] = set()
         self.started = wait_for_graph_s <= 0
         self.done = False
@@ -109,11 +111,16 @@ class PlantApp:
 
     # -- inputs --------------------------------------------------------------------------------
     def on_status(self, dc: str, msg) -> tuple[bool, list]:
-        """A DcStatus on ``dc``'s topic: its q (0 out of service) applies from the next step.
-        (taken, effects)."""
+        """A DcStatus on ``dc``'s topic: its q (0 out of service) applies from the next step,
+        if it is well formed and signed by ``dc``'s agent. (taken, effects)."""
         topic, sent = topics.dc_status(dc), stamp_s(msg.header.stamp)
-        why = (checks.dc_status(msg, dc, self.case.dc_ids, self.t)
-               or self.status_order.check(dc, sent))
+        why = checks.dc_status(msg, dc, self.case.dc_ids, self.t)
+        if why is not None:
+            return False, [Dropped(topic, why)]
+        refused = refusals(self.status_auth, dc, msg, self.t, topic)
+        if refused is not None:  # not its agent's: the DC keeps what its agent last said
+            return False, refused
+        why = self.status_order.check(dc, sent)
         if why is not None:
             return False, [Dropped(topic, why)]
         why = clock_mismatch(sent, self.t)
