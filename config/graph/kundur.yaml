@@ -1,8 +1,8 @@
 # The graph on the Kundur two-area case: plant, supervisor, coordinator, one agent per DC (each in
 # ibr/<dc>). Every node takes its parameters from the case's one file; the case is set here, once.
 case: kundur
-# commands signed by the coordinator, verified by the agents (tac.runtime.auth): `auto` makes a
-# key pair per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here instead
+# every node signs what it sends and checks what it takes (tac.runtime.auth): `auto` makes a key
+# ring (a pair per node) per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here
 keys: auto
 nodes:
   - package: tac_grid_sim

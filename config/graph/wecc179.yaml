@@ -3,8 +3,8 @@
 # coordinator, one agent per DC (7, each in ibr/<dc>). Every node takes its parameters from the
 # case's one file; the case is set here, once. The paper's fault at bus 157.
 case: wecc179
-# commands signed by the coordinator, verified by the agents (tac.runtime.auth): `auto` makes a
-# key pair per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here instead
+# every node signs what it sends and checks what it takes (tac.runtime.auth): `auto` makes a key
+# ring (a pair per node) per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here
 keys: auto
 nodes:
   - package: tac_grid_sim

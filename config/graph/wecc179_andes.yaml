@@ -4,8 +4,8 @@
 # real time on WECC-179: run it with `tac demo --graph config/graph/wecc179_andes.yaml
 # --real-time-factor 0`.
 case: wecc179
-# commands signed by the coordinator, verified by the agents (tac.runtime.auth): `auto` makes a
-# key pair per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here instead
+# every node signs what it sends and checks what it takes (tac.runtime.auth): `auto` makes a key
+# ring (a pair per node) per run; `tac keys init --graph THIS_FILE` makes a lasting one to name here
 keys: auto
 nodes:
   - package: tac_grid_sim

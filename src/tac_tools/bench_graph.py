@@ -87,7 +87,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
               for d in model.dc_ids]
     os.environ.update(ros_env())
     lat = []
-    with ProcessGroup(procs, quiet=True) as group:
+    with ProcessGroup(procs, quiet=not os.environ.get("TAC_BENCH_VERBOSE")) as group:
         ctx = rclpy.Context()
         rclpy.init(context=ctx)
         node = rclpy.create_node("tac_bench_graph", context=ctx)
@@ -113,10 +113,13 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
         if not ready or not all(group.alive()):
             raise ArtifactError("bench graph: coordinator/agents did not come up "
                                 f"(alive={group.alive()})")
+        last_stamp = 0.0
         for k in range(events):
             y0 = y0s[k % len(y0s)]
             names, pre, post = _frames_for(y0, tie, gens, case.reference_bus)
-            t = time.time()  # the coordinator runs on wall time: stamps are wall time
+            # the coordinator runs on wall time: stamps are wall time, and never before the
+            # last frame's (a signed stream's stamps only move forward: tac.runtime.auth)
+            t = max(time.time(), last_stamp + 1 / 60)
             for _ in range(5):
                 frames.publish(auth.sign_message(supervisor, auth.PMU_FRAME,
                                                  _frame(names, pre, t)))
@@ -137,6 +140,7 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
                                                  _frame(names, post, float(ts))))
             spin_until(lambda: False, 0.01)
             m = _frame(names, post, float(stamps[-1]))
+            last_stamp = float(stamps[-1])
             t0 = time.perf_counter()  # from the supervisor signing its last frame
             frames.publish(auth.sign_message(supervisor, auth.PMU_FRAME, m))
             ok = spin_until(lambda w=want: all(got[d][0] == w for d in model.dc_ids), 5.0)

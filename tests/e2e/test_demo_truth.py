@@ -13,7 +13,7 @@ def _graph(tmp_path, repo, plant_over: dict):
 
     params = str(repo / "config" / "nodes" / "kundur.yaml")
     g = tmp_path / "graph.yaml"
-    g.write_text(yaml.safe_dump({"case": "kundur", "nodes": [
+    g.write_text(yaml.safe_dump({"case": "kundur", "keys": "auto", "nodes": [
         {"package": "tac_grid_sim", "executable": "grid_sim", "params": params,
          "overrides": plant_over},
         {"package": "tac_supervisor", "executable": "supervisor", "params": params}]}))

@@ -179,7 +179,8 @@ def test_a_node_stops_cleanly_on_sigint_and_sigterm(state):
 
     params, line, after = STATES[state]
     exe = resolve(NodeProcess("tac_grid_sim", "grid_sim"), ros_env())  # what `tac run` execs
-    argv = [exe, "--ros-args", "-p", "case:=kundur", *sum((["-p", p] for p in params), [])]
+    argv = [exe, "--ros-args", "-p", "case:=kundur", "-p", "insecure:=true",  # (no peers)
+            *sum((["-p", p] for p in params), [])]
     domains = random.SystemRandom().sample(
         sorted(set(range(100, 150)) - {int(os.environ["ROS_DOMAIN_ID"])}), 2)
     procs = {}

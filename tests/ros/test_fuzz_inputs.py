@@ -1043,15 +1043,26 @@ def test_lockstep_peers_and_plant_drop_and_count_malformed_ticks_acks_and_data(t
     counted by every peer, malformed acks by the plant; malformed samples, frames, events and
     commands under lockstep too; the barrier drops no peer and the event is still decided and
     applied."""
-    from tac.runtime import topics
-    from tac_ros import qos
-
     ls = {"lockstep": True}
     graph = tac_graph("kundur", namespace="/fuzz_ls", extra={
         "grid_sim": {**ls, "fault_bus": 0, "horizon_s": 600.0, "real_time_factor": 1.0,
                      "wait_for_graph_s": 60.0},
         "supervisor": ls, "coordinator": ls, "ibr_agent": ls})
     f = Fuzzed(graph.harness, graph.nodes, "/fuzz_ls", "fuzz_probe_ls")
+    f.report_every_refusal()
+    module_signers = dict(SIGNERS)
+    SIGNERS.update(f.signers())  # this graph's ring, for this test
+    try:
+        _fuzz_lockstep(f)
+    finally:
+        SIGNERS.clear()
+        SIGNERS.update(module_signers)
+
+
+def _fuzz_lockstep(f) -> None:
+    from tac.runtime import topics
+    from tac_ros import qos
+
     sim, probe = f.sim, f.probe
     assert f.spin_until(lambda: sim.started and sim.plant.t > 0.5, 90.0), "no start"
     peers = [f.sup, f.coord, *f.agents.values()]

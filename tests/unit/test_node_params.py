@@ -8,7 +8,13 @@ import pytest
 import yaml
 
 from tac.errors import ConfigError
-from tac_ros.params import KEYS, PARAMS_BY_EXECUTABLE, describe, load_params_file, params_file_values
+from tac_ros.params import (
+    KEYS,
+    PARAMS_BY_EXECUTABLE,
+    describe,
+    load_params_file,
+    params_file_values,
+)
 
 NODES = {"grid_sim": "/grid_sim", "supervisor": "/supervisor", "coordinator": "/coordinator",
          "ibr_agent": "/ibr/dc6/ibr_agent", "view": "/view"}

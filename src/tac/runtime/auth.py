@@ -1,23 +1,32 @@
-"""Authenticated commands: the coordinator signs every SwitchCommand and CoordinationDecision with
-its Ed25519 key; each agent verifies a command before it queues it. ROS-free: plain values in,
-a reason string out; the nodes only wire it (docs/DESIGN.md, "Authenticated commands").
+"""Authenticated messages: every message that actuates a DC or triggers a decision is signed by
+its sender's Ed25519 key and checked by each node that acts on it (docs/DESIGN.md,
+"Authenticated messages"). ROS-free: plain values in, a reason string out; the nodes only wire
+it (tac_ros.security). The coordinator signs every SwitchCommand and CoordinationDecision (an
+agent checks each command: :class:`CommandVerifier`); each agent signs its DcStatus with a key
+of its own, the plant its FaultEvents and PmuBatches, the supervisor its PmuFrames
+(:class:`SignedKind`, :func:`sign_message`; the receivers check them: :class:`MessageVerifier`).
+A graph has a key ring, one pair per node (:class:`KeyRing`: ``<name>.key`` and ``<name>.pub``,
+the names :func:`ring_names`).
 
 Why: DDS-Security (SROS2) is not available with the Jazzy wheels (the fastrtps wheel is built
-without its security plugins), so any process on the domain can publish on ``ibr/<dc>/q_cmd``.
-The signature is checked in our own messages instead. Library: ``cryptography`` (PyCA), Ed25519
+without its security plugins), so any process on the domain can publish on any topic. The
+signature is checked in our own messages instead. Library: ``cryptography`` (PyCA), Ed25519
 from its hazmat primitives, backed by OpenSSL.
 
 **Canonical bytes.** A signature covers a fixed, length-prefixed big-endian encoding (never a
-ROS serialisation, so it does not depend on the middleware), starting with a domain tag so that a
-command's signature can never pass as a decision's:
+ROS serialisation, so it does not depend on the middleware), starting with a domain tag so that
+one kind's signature can never pass as another's:
 
 * command: ``b"TAC1/SwitchCommand\\0"``, key id, decision id (u64), dc id, q (IEEE float64),
   stamp (i64 nanoseconds: ``header.stamp.sec * 1e9 + header.stamp.nanosec``, exactly as sent);
 * decision: ``b"TAC1/CoordinationDecision\\0"``, key id, decision id (u64), event id (u64), the
-  number of DCs (u32) then each dc id, then each q (float64), stamp (i64 ns).
+  number of DCs (u32) then each dc id, then each q (float64), stamp (i64 ns);
+* a status, an event, a frame, a batch: ``b"TAC1/<type>\\0"``, key id, every field of
+  :class:`SignedKind`'s list in order, stamp (i64 ns).
 
-Strings are UTF-8 behind a u32 length. The key id is the first 8 bytes (16 hex digits) of the
-SHA-256 of the raw 32-byte public key, so a key pair names itself.
+Strings are UTF-8 behind a u32 length, arrays behind their u32 length. The key id is the first
+8 bytes (16 hex digits) of the SHA-256 of the raw 32-byte public key, so a key pair names
+itself.
 
 **What an agent accepts** (:class:`CommandVerifier`, one state per DC), in this order; each
 refusal returns its reason:
@@ -36,10 +45,10 @@ refusal returns its reason:
    (``replayed``: a byte-for-byte copy of a command already accepted; our coordinator never sends
    one, every send is stamped anew).
 
-Not covered: confidentiality (commands travel in clear), DcStatus and every other topic (not
-signed), a coordinator restarted after it has decided (its decision ids restart at 1, so the
-agents refuse them as replays until they restart too), an agent restarted (it starts with no
-state: a genuine command younger than the window can be replayed to it once), key revocation.
+Not covered: confidentiality (everything travels in clear), the per-PMU topics, /clock and the
+lockstep barrier (not signed), key revocation, a compromised node holding a real key, a
+receiver restarted (it starts with no state: a genuine message younger than the window can be
+replayed to it once).
 """
 
 from __future__ import annotations
@@ -432,7 +441,10 @@ class MessageVerifier:
     agent's key on another DC's topic); ``bad signature`` (forged, or altered after signing);
     ``stale`` / ``future`` (stamp more than ``window_s`` off the receiver's clock: a replay to a
     receiver that has no order state yet, a restarted one); ``replayed`` (stamped before the
-    last message taken from that sender, or a copy of one taken). A copy of a status (a kind
+    last message taken from that sender's stream, or a copy of one taken). A stream is a
+    sender's messages of one ``header.frame_id`` (the plant's ``grid``, an agent's DC): the frame
+    id is signed, so only the key's holder can open another stream, and a replay is checked
+    against the stream it came from. A copy of a status (a kind
     that ``repeats``) returns :data:`DUPLICATE` instead: skipped, it says nothing new. None:
     take it."""
 
@@ -440,7 +452,7 @@ class MessageVerifier:
     keys: dict[str, object]
     window_s: float = DEFAULT_WINDOW_S
     key_ids: dict[str, str] = field(default_factory=dict)
-    last: dict[str, tuple[int, set[bytes]]] = field(default_factory=dict)
+    last: dict[tuple[str, str], tuple[int, set[bytes]]] = field(default_factory=dict)
     accepted: int = 0
     duplicates: int = 0
     rejected: int = 0
@@ -489,7 +501,8 @@ class MessageVerifier:
             return (f"{side} stamp: t={stamp / NS:.3f} s is {abs(age):.3f} s "
                     f"{'before' if age > 0 else 'after'} this node's clock (window "
                     f"{self.window_s:g} s){note}")
-        last = self.last.get(sender)
+        stream = (sender, str(msg.header.frame_id))  # a sender's stream: one frame id
+        last = self.last.get(stream)
         if last is not None:
             if stamp < last[0]:
                 return (f"replayed: stamped t={stamp / NS:.3f} s, before the last {what} taken "
@@ -500,7 +513,7 @@ class MessageVerifier:
                         f"replayed: a copy of a {what} already taken (t={stamp / NS:.3f} s)")
                 last[1].add(sig)
                 return None
-        self.last[sender] = (stamp, {sig})
+        self.last[stream] = (stamp, {sig})
         return None
 
 

@@ -179,17 +179,18 @@ def bench_auth(n: int = 2000, n_dc: int = 7, case: str = "wecc179") -> dict:
         per_msg[name] = {"sign": _per_op_us(sign, m_n), "check": _timed_us(check, m_n)}
     out["messages"] = per_msg
     out["sizes"] = sizes
-    fps = float(pmus[0].fps)
+    fps = float(pmus[0].fps)  # frames per second (the supervisor's)
+    steps = 1.0 / c.spec.dt  # batches per second: one per plant step (the case's step)
     heartbeat = 10.0  # DcStatus per second per agent (heartbeat_period_s 0.1)
     n_agents = len(c.dc_ids)
     mean = {k: {kk: vv["mean_us"] for kk, vv in x.items()} for k, x in per_msg.items()}
     # per second of the graph: who signs, who checks (statuses: the plant and the coordinator)
     out["per_second_ms"] = {
-        "PmuBatch": fps * (mean["PmuBatch"]["sign"] + mean["PmuBatch"]["check"]) / 1e3,
+        "PmuBatch": steps * (mean["PmuBatch"]["sign"] + mean["PmuBatch"]["check"]) / 1e3,
         "PmuFrame": fps * (mean["PmuFrame"]["sign"] + mean["PmuFrame"]["check"]) / 1e3,
         "DcStatus": n_agents * heartbeat * (mean["DcStatus"]["sign"]
                                             + 2 * mean["DcStatus"]["check"]) / 1e3}
-    out["rates"] = {"fps": fps, "agents": n_agents, "heartbeat_hz": heartbeat}
+    out["rates"] = {"fps": fps, "steps": steps, "agents": n_agents, "heartbeat_hz": heartbeat}
 
     # the critical path from clearing to the plant applying q, what authentication adds: the
     # last frame of y02's span signed (supervisor) and checked (coordinator), the agent's
@@ -237,7 +238,8 @@ def cmd_bench_auth(a: argparse.Namespace) -> int:
             print(f"  {name + ' ' + op:<44} p50={y['p50_us']:8.1f} us  p99={y['p99_us']:8.1f} "
                   f"us  mean={y['mean_us']:8.1f} us")
     rt = r["rates"]
-    print(f"per second of the graph ({rt['fps']:g} batches and frames, {rt['agents']} agents at "
+    print(f"per second of the graph ({rt['steps']:g} batches, {rt['fps']:g} frames, "
+          f"{rt['agents']} agents at "
           f"{rt['heartbeat_hz']:g} Hz, each status checked by the plant and the coordinator):")
     for name, ms in r["per_second_ms"].items():
         print(f"  {name:<12} {ms:7.2f} ms of CPU per s")
