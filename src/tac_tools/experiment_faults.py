@@ -1,8 +1,10 @@
 """`tac experiment faults`: a fault campaign on the closed loop (issue 13).
 
 Every event (a fault bus at an operating condition) runs the whole graph in one process, in
-lockstep (so that a run is repeatable), once unimpaired and once per impairment scenario: PMU
-loss, loss bursts, clock skew, NaN storms, an agent killed before the fault, the supervisor
+lockstep (so that a run is repeatable), once unimpaired and once per impairment scenario: the
+PMU scenarios of tac.pmu.scenarios (loss, loss bursts, clock skew, NaN storms, and the harsher
+ones of issue 27: 40 % loss, a generator-bus or tie-line PMU dead, +-100 ms skew on a third, a
+PMU stuck), an agent killed before the fault, the supervisor
 restarted mid-run, the coordinator restarted before the fault. A killed node leaves the executor
 and falls silent (no callbacks, nothing published), as a dead process is to its peers; a
 restarted one is built anew from the same parameters, with none of its state (see
@@ -27,6 +29,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from tac.config import parse_config
+from tac.pmu.scenarios import SCENARIOS as PMU_SCENARIOS
 from tac_ros.workspace import repo_root
 
 
@@ -34,7 +37,7 @@ from tac_ros.workspace import repo_root
 class Scenario:
     name: str
     what: str
-    pmus: str = ""  # "loss" | "bursts" | "skew" | "nan" (PMU impairments of the plant)
+    pmus: str = ""  # a PMU scenario of tac.pmu.scenarios.SCENARIOS (the plant's impairments)
     node: str = ""  # "agent" | "supervisor" | "coordinator" (a node killed / restarted)
     t_kill: float = 0.0  # sim s
     restart_after: float | None = None  # sim s after the kill; None: stays dead
@@ -42,11 +45,8 @@ class Scenario:
 
 SCENARIOS = {s.name: s for s in (
     Scenario("unimpaired", "the reference run of each event"),
-    Scenario("pmu_loss_20", "20 % random loss on every PMU", pmus="loss"),
-    Scenario("bursts_third", "10-frame loss bursts (Gilbert-Elliott, mean 10 samples) on a "
-             "third of the PMUs", pmus="bursts"),
-    Scenario("skew_50ms", "+-50 ms clock skew (random sign) on every PMU", pmus="skew"),
-    Scenario("nan_storm_10", "NaN on 10 % of the values of every PMU", pmus="nan"),
+    # the PMU scenarios: one list for this campaign and `tac validate impairments`
+    *(Scenario(p.name, p.what, pmus=p.name) for p in PMU_SCENARIOS.values()),
     Scenario("agent_killed", "one agent killed before the fault (the DC the unimpaired run "
              "switched on first; stays dead)", node="agent", t_kill=1.0),
     Scenario("supervisor_restart", "the supervisor killed mid-run (0.2 s after clearing) and "
@@ -81,22 +81,9 @@ class FaultCampaign(BaseModel):
         return v
 
 
-def pmu_impairments(kind: str, pmu_ids: list[str], seed: int) -> dict:
-    """The plant's PMU impairment config (tac.runtime.plant.fleet_configs) of a scenario."""
-    rng = np.random.default_rng(seed)
-    if kind == "loss":
-        return {"seed": seed, "defaults": {"drop_prob": 0.2}}
-    if kind == "nan":
-        return {"seed": seed, "defaults": {"nan_prob": 0.1}}
-    if kind == "skew":
-        return {"seed": seed, "pmus": [{"pmu_id": p, "skew": float(rng.choice([-0.05, 0.05]))}
-                                       for p in pmu_ids]}
-    if kind == "bursts":
-        hit = sorted(str(p) for p in rng.choice(pmu_ids, size=max(1, len(pmu_ids) // 3),
-                                                replace=False))
-        return {"seed": seed, "pmus": [{"pmu_id": p, "burst": {
-            "p_enter": 0.02, "p_exit": 0.1, "loss_bad": 1.0}} for p in hit]}
-    raise ValueError(f"unknown PMU impairment {kind!r}")
+def pmu_impairments(name: str, case, seed: int) -> dict:
+    """The plant's PMU impairment config (tac.runtime.plant.fleet_configs) of a PMU scenario."""
+    return PMU_SCENARIOS[name].fleet(case, seed)
 
 
 def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon: float, seed: int,
@@ -109,7 +96,7 @@ def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon:
     if sc.pmus:
         pmu_cfg = str(tmp / "pmus.yaml")
         Path(pmu_cfg).write_text(yaml.safe_dump(
-            pmu_impairments(sc.pmus, [p.id for p in case.pmus], seed)))
+            pmu_impairments(sc.pmus, case, seed)))
     extra = {
         "grid_sim": {"fault_bus": bus, "horizon_s": horizon, "operating_condition": oc,
                      "pmu_config": pmu_cfg, "lockstep": True, "real_time_factor": 0.0,

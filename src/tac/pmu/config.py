@@ -68,6 +68,10 @@ class PmuConfig(BaseModel):
     latency: Latency = Latency()
     skew: float = Field(0.0, description="clock offset (s) added to the measurement stamp")
     nan_prob: float = Field(0.0, ge=0.0, le=1.0, description="per-value probability of NaN")
+    stuck_from: float | None = Field(
+        None, ge=0.0, description="from this true time on, repeat the values measured then "
+        "(a stuck PMU: stamps and seq advance, the values do not; None: never)"
+    )
     sync_lost_skew: float | None = Field(
         None, gt=0.0, description="set STAT_SYNC_LOST when |skew| >= this (None: never)"
     )

@@ -7,7 +7,9 @@ Timing model (all sim-time seconds):
 * it leaves the PMU at true time ``t`` and arrives at ``arrival = t + latency``, so a receiver
   that computes ``arrival - stamp`` sees ``latency - skew`` (a clock running ahead looks faster);
 * a dropped sample (random, burst or latency loss) yields nothing; ``seq`` still advances, so
-  a receiver can count gaps.
+  a receiver can count gaps;
+* a stuck PMU (``stuck_from``) repeats the values of its first report at or after that time,
+  with fresh stamps and seq (nothing in the STAT word says so).
 
 Every impairment draws from its own seeded generator, so changing, say, the noise leaves the
 drop pattern and the latencies unchanged.
@@ -115,6 +117,7 @@ class PmuStream:
         if cfg.sync_lost_skew is not None and abs(cfg.skew) >= cfg.sync_lost_skew:
             self._stat |= STAT_SYNC_LOST
         self._flow_ids = tuple(cfg.flows)
+        self._held: np.ndarray | None = None  # a stuck PMU's values (cfg.stuck_from)
 
     @property
     def pmu_id(self) -> str:
@@ -175,6 +178,10 @@ class PmuStream:
         v = np.concatenate(([frequency, rocof, vm, va], flows))
         if self._noisy:
             v = v + self._r_noise.standard_normal(v.size) * self._noise
+        if cfg.stuck_from is not None and t >= cfg.stuck_from - 1e-9:
+            if self._held is None:
+                self._held = v.copy()
+            v = self._held.copy()
         if cfg.nan_prob > 0.0:
             nan = self._r_nan.random(v.size) < cfg.nan_prob
             if nan.any():
