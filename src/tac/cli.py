@@ -44,8 +44,8 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "run": ("run a package's executable, as `ros2 run` does", ("tac_tools.commands",)),
     "topic": ("list, echo and time topics", ("tac_tools.topic_cli",)),
     "train": ("train a Total-Action model (CV over a grid)", ("tac.learn.commands",)),
-    "validate": ("validate the engines and the features", (
-        "tac.experiments.feature_fidelity", "tac.grid.commands")),
+    "validate": ("validate the engines, the features and decisions under PMU impairments", (
+        "tac.experiments.feature_fidelity", "tac.experiments.impairments", "tac.grid.commands")),
     "view": ("live view of the running graph (Foxglove)", ("tac_tools.view.cli",)),
 }
 

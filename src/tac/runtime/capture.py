@@ -6,6 +6,16 @@ tac.grid.features for y02):
 * y02 = frequency deviation (Hz) of each generator bus with respect to the reference bus, the
   mean over the frames of the feature's span after clearing (t0, the protection signal):
   ``tac.grid.features.y02_from_reports``, the function data generation uses too.
+
+Frames carry each value's quality (the supervisor's flags, tac.repair.quality). With
+``measured=True`` (issue 27) a channel's average uses only its measured values (OK, late
+accepted): y01's flow k over the window frames where it was measured, y02's generator j over
+the span's reports where it and the reference were both measured; repaired values count only
+where a channel has no measured one (it is then named in ``CapturedY0.unmeasured_channels``).
+With ``fill`` (the thin-data guard) a channel without any value at all (a PMU dead since
+before the window) takes ``fill``'s value for it instead of holding the decision forever; it
+is named in ``CapturedY0.filled_channels``. Whatever was not wholly measured is in
+``CapturedY0.partial_channels``: the coordinator must say so (WARN, decision record).
 """
 
 from __future__ import annotations
@@ -19,6 +29,10 @@ import numpy as np
 
 from tac.errors import ArtifactError, ConfigError
 from tac.grid.features import FEATURES, FeatureDef, y02_from_reports
+from tac.repair.quality import Quality
+
+MEASURED = (int(Quality.OK), int(Quality.LATE_ACCEPTED))  #: qualities of a measured value
+MISSING = int(Quality.MISSING)
 
 STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps are in us, and a
 # wall-time stamp, ~1.8e9 s, carries float64 rounding of ~2e-7 s)
@@ -63,6 +77,15 @@ class CapturedY0:
     frame_time: float  # time of the last frame of y02's span
     window_frames: int  # pre-fault frames averaged for y01
     span_frames: int = 0  # complete frames averaged for y02
+    #: y0's channels (``p[<line>]``, ``f[<bus>]``) formed with some repaired value, or none
+    #: measured, or filled (no value at all): a decision on them must say so
+    partial_channels: tuple[str, ...] = ()
+    unmeasured_channels: tuple[str, ...] = ()  #: no measured value: repaired values only
+    filled_channels: tuple[str, ...] = ()  #: no value at all: the capture's ``fill``
+
+    @property
+    def partial(self) -> bool:
+        return bool(self.partial_channels)
 
 
 class FeatureCapture:
@@ -75,14 +98,22 @@ class FeatureCapture:
 
     def __init__(self, tie_lines: list[str], gen_buses: list[int], reference_bus: int,
                  window_s: float = 1.0, f_nominal: float = 60.0,
-                 features: FeatureDef = FEATURES) -> None:
+                 features: FeatureDef = FEATURES, measured: bool = False,
+                 fill: np.ndarray | None = None) -> None:
         self.flow_ch = [channel_flow(t) for t in tie_lines]
         self.gen_ch = [channel_freq(b) for b in gen_buses]
         self.ref_ch = channel_freq(reference_bus)
         self.window_s = window_s
         self.f_nominal, self.features = f_nominal, features
+        self.measured = measured
+        self.fill = None if fill is None else np.asarray(fill, float)
+        if self.fill is not None and self.fill.shape != (len(self.flow_ch) + len(self.gen_ch),):
+            raise ConfigError(f"capture fill: {self.fill.shape[0]} values for "
+                              f"{len(self.flow_ch) + len(self.gen_ch)} features")
         self._times: list[float] = []  # the frames kept, by stamp (bisect: any arrival order)
-        self._rows: list[tuple[np.ndarray, np.ndarray]] = []  # (flows, [f_gen..., f_ref])
+        # (flows, [f_gen..., f_ref], measured flows, measured f): the values and which of them
+        # were measured (quality OK or late accepted; all finite ones when no quality is given)
+        self._rows: list[tuple[np.ndarray, ...]] = []
         self.t_fault: float | None = None
         self.t_clear: float | None = None
         self._ready = math.inf
@@ -116,15 +147,25 @@ class FeatureCapture:
         """(lo, hi]: the frame times y02 averages (needs the clearing instant)."""
         return self.features.span(self.t_clear, self.f_nominal)
 
-    def add_frame(self, t: float, values: dict[str, float]) -> CapturedY0 | None:
-        """Returns the captured y0 once everything it needs has arrived (once)."""
+    def add_frame(self, t: float, values: dict[str, float],
+                  quality: dict[str, int] | None = None) -> CapturedY0 | None:
+        """Returns the captured y0 once everything it needs has arrived (once). ``quality``:
+        each channel's flag (tac.repair.quality; None: every finite value counts as measured)."""
         if self.result is not None:
             return None  # decided: the next fault starts a new capture (rearm)
         flows = np.array([values.get(c, np.nan) for c in self.flow_ch], float)
         f = np.array([values.get(c, np.nan) for c in [*self.gen_ch, self.ref_ch]], float)
+        if quality is None:
+            mfl, mf = np.isfinite(flows), np.isfinite(f)
+        else:
+            mfl = np.array([quality.get(c, MISSING) in MEASURED for c in self.flow_ch])
+            mf = np.array([quality.get(c, MISSING) in MEASURED
+                           for c in [*self.gen_ch, self.ref_ch]])
+            mfl &= np.isfinite(flows)
+            mf &= np.isfinite(f)
         k = bisect.bisect_right(self._times, t)
         self._times.insert(k, t)
-        self._rows.insert(k, (flows, f))
+        self._rows.insert(k, (flows, f, mfl, mf))
         self._trim()
         return self._complete() if t >= self._ready - STAMP_TOL else None
 
@@ -142,17 +183,23 @@ class FeatureCapture:
         if k:
             del self._times[:k], self._rows[:k]
 
-    def _window(self) -> list[np.ndarray]:
-        """The pre-fault flows of y01's window (frames with every flow)."""
+    def _window_rows(self) -> list[tuple[np.ndarray, ...]]:
         lo = bisect.bisect_left(self._times, self.t_fault - self.window_s)
         hi = bisect.bisect_right(self._times, self.t_fault + STAMP_TOL)
-        return [fl for fl, _ in self._rows[lo:hi] if np.all(np.isfinite(fl))]
+        return self._rows[lo:hi]
 
-    def _span_rows(self) -> list[np.ndarray]:
+    def _window(self) -> list[np.ndarray]:
+        """The pre-fault flows of y01's window (frames with every flow)."""
+        return [r[0] for r in self._window_rows() if np.all(np.isfinite(r[0]))]
+
+    def _span_full(self) -> list[tuple[np.ndarray, ...]]:
         lo, hi = self.span()
         a = bisect.bisect_right(self._times, lo + STAMP_TOL)
         b = bisect.bisect_right(self._times, hi + STAMP_TOL)
-        return [f for _, f in self._rows[a:b]]
+        return self._rows[a:b]
+
+    def _span_rows(self) -> list[np.ndarray]:
+        return [r[1] for r in self._span_full()]
 
     def _complete(self) -> CapturedY0 | None:
         """y0, if the fault, its clearing, a window frame and the span (a frame at or after its
@@ -160,16 +207,68 @@ class FeatureCapture:
         if (self.result is not None or self.t_fault is None or self.t_clear is None
                 or not self._times or self._times[-1] < self._ready - STAMP_TOL):
             return None
+        t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
+        if self.measured or self.fill is not None:
+            got = self._by_channel()
+            if got is None:
+                return None
+            y0, n_win, n_span, part, unmeas, filled = got
+            self.result = CapturedY0(y0, self.t_fault, self.t_clear, t_last, n_win, n_span,
+                                     part, unmeas, filled)
+            return self.result
         window = self._window()
         span = [f for f in self._span_rows() if np.all(np.isfinite(f))]
         if not window or not span:
             return None  # no y01, or none of the span's frames was complete (no y02)
         f = np.array(span)
         dw = y02_from_reports(f[:, :-1], f[:, -1])
-        t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
+        used = [r for r in self._window_rows() if np.all(np.isfinite(r[0]))]
+        sp = [r for r in self._span_full() if np.all(np.isfinite(r[1]))]
+        part = [c for c, m in zip(self.flow_ch, np.all([r[2] for r in used], axis=0),
+                                  strict=True) if not m]
+        mf = np.all([r[3] for r in sp], axis=0)
+        part += [c for c, m in zip(self.gen_ch, mf[:-1] & mf[-1], strict=True) if not m]
         self.result = CapturedY0(np.concatenate([np.mean(window, axis=0), dw]), self.t_fault,
-                                 self.t_clear, t_last, len(window), len(span))
+                                 self.t_clear, t_last, len(window), len(span), tuple(part))
         return self.result
+
+    def _by_channel(self):
+        """y0 channel by channel (``measured`` and / or ``fill``): each flow over the window
+        frames that have it, each generator over the span's reports that have it and the
+        reference; measured values only where there are any (``measured``); ``fill`` for a
+        channel without any value. None while a channel has no value and nothing fills it."""
+        win, span = self._window_rows(), self._span_full()
+        if not win or not span:
+            return None
+        fl = np.array([r[0] for r in win])
+        mfl = np.array([r[2] for r in win])
+        f = np.array([r[1] for r in span])
+        mf = np.array([r[3] for r in span])
+        d = f[:, :-1] - f[:, -1:]  # per report, generator minus reference
+        md = mf[:, :-1] & mf[:, -1:]  # both measured
+        y0, part, unmeas, filled = [], [], [], []
+        for xs, ms, chans, off in ((fl, mfl, self.flow_ch, 0),
+                                   (d, md, self.gen_ch, len(self.flow_ch))):
+            fin = np.isfinite(xs)
+            # measured values where a channel has any, else every value it has (repaired)
+            use = np.where(ms.any(axis=0), ms, fin) if self.measured else fin
+            n = use.sum(axis=0)
+            # sums over the rows used (zeros elsewhere): bit for bit np.mean where all are used
+            y = np.sum(np.where(use, xs, 0.0), axis=0) / np.maximum(n, 1)
+            for k, ch in enumerate(chans):
+                if n[k] == 0:
+                    if self.fill is None:
+                        return None  # this channel has no value yet, and nothing fills it
+                    y[k] = self.fill[off + k]
+                    filled.append(ch)
+                if not ms[:, k].all():
+                    part.append(ch)
+                if not ms[:, k].any():
+                    unmeas.append(ch)
+            y0.append(y)
+        y0 = np.concatenate(y0)
+        return (y0, len(win), int(np.all(np.isfinite(f), axis=1).sum()), tuple(part),
+                tuple(unmeas), tuple(filled))
 
     def why_no_y0(self) -> str:
         """Why no y0 has been captured for the current event (for the no-decision report)."""

@@ -1,0 +1,139 @@
+"""The capture under impaired frames (issue 27): y0 from measured values, the partial-y0 record,
+the thin-data guard; and the offline chain (tac.experiments.impairments) on a synthetic plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tac.grid.features import FEATURES
+from tac.repair.quality import Quality
+from tac.runtime import FeatureCapture
+
+OK, REP = int(Quality.OK), int(Quality.REPAIRED_MINIMAL_ERROR)
+CH = ["p[6-7]", "f[10]", "f[12]", "f[14]"]
+
+
+def _run(cap, repaired_at=(), dead=(), f_rep=61.0):
+    """Frames at 60 fps: steady before the fault at 2.0 s; after clearing (2.05 s) f[10] = 60.1,
+    f[12] = 59.9, f[14] (reference) = 60.0. ``repaired_at``: (channel, frame time) pairs that
+    the supervisor repaired with ``f_rep`` (a stale estimate); ``dead``: channels never there."""
+    got = None
+    for k in range(0, 140):
+        t = k / 60
+        if k == 120:
+            cap.fault_applied(2.0)
+        if k == 123:
+            cap.fault_cleared(2.05)
+        post = t > 2.05
+        vals = {"p[6-7]": 100.0, "f[10]": 60.1 if post else 60.0,
+                "f[12]": 59.9 if post else 60.0, "f[14]": 60.0}
+        qual = dict.fromkeys(CH, OK)
+        for c, tr in repaired_at:
+            if abs(tr - t) < 1e-9:
+                vals[c], qual[c] = f_rep, REP
+        for c in dead:
+            vals[c], qual[c] = float("nan"), int(Quality.MISSING)
+        r = cap.add_frame(t, vals, qual)
+        got = got or r
+    return got
+
+
+def _span_times():
+    return [float(t) for t in FEATURES.report_times(2.05, 60.0)]
+
+
+def test_measured_y02_leaves_out_repaired_reports_the_shipped_capture_averages_them():
+    ts = _span_times()
+    rep = [("f[10]", ts[1]), ("f[10]", ts[4]), ("f[14]", ts[2])]
+    old = _run(FeatureCapture(["6-7"], [10, 12], 14), rep)
+    new = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), rep)
+    assert new.y0 == pytest.approx([100.0, 0.1, -0.1], abs=1e-9)
+    assert abs(old.y0[1] - 0.1) > 0.1  # the stale repairs pulled the shipped capture off
+    assert set(new.partial_channels) == {"f[10]", "f[12]"}  # f[12]: the reference repaired once
+    assert new.unmeasured_channels == () and new.filled_channels == ()
+    assert set(old.partial_channels) == {"f[10]", "f[12]"}  # said so either way
+
+
+def test_measured_y02_uses_repaired_values_only_where_a_channel_has_no_measured_one():
+    rep = [("f[12]", t) for t in _span_times()]
+    got = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), rep, f_rep=59.95)
+    assert got.y0 == pytest.approx([100.0, 0.1, -0.05], abs=1e-9)
+    assert got.unmeasured_channels == ("f[12]",) and "f[12]" in got.partial_channels
+
+
+def test_clean_frames_give_the_shipped_y0_bit_for_bit():
+    a = _run(FeatureCapture(["6-7"], [10, 12], 14))
+    b = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True))
+    assert np.array_equal(a.y0, b.y0) and b.partial_channels == () and not b.partial
+
+
+def test_thin_data_guard_decides_on_a_dead_channel_and_names_it():
+    fill = np.array([90.0, 0.0, 0.0])
+    assert _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), dead=["f[12]"]) is None
+    assert _run(FeatureCapture(["6-7"], [10, 12], 14), dead=["p[6-7]"]) is None
+    got = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, fill=fill), dead=["f[12]"])
+    assert got.y0 == pytest.approx([100.0, 0.1, 0.0], abs=1e-9)
+    assert got.filled_channels == ("f[12]",) and got.partial
+    got = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, fill=fill), dead=["p[6-7]"])
+    assert got.y0 == pytest.approx([90.0, 0.1, -0.1], abs=1e-9)
+    assert got.filled_channels == ("p[6-7]",) and got.unmeasured_channels == ("p[6-7]",)
+
+
+def test_the_offline_chain_replays_a_plant_through_supervisor_and_capture():
+    """A recorded plant (synthetic truths: steady, then each generator bus at its own offset
+    after clearing) replayed with and without loss: clean gives the truth's y02 exactly; with
+    loss, measured-only stays on it while the shipped capture averages repaired values."""
+    from types import SimpleNamespace
+
+    from tac.experiments.impairments import Recording, replay
+    from tac.pmu import PmuTruth
+    from tac.runtime.plant import APPLIED, CLEARED
+
+    pmus = [SimpleNamespace(id="pmu6", bus=6, lines=["6-7"]),
+            SimpleNamespace(id="pmu10", bus=10, lines=[]),
+            SimpleNamespace(id="pmu12", bus=12, lines=[]),
+            SimpleNamespace(id="pmu14", bus=14, lines=[])]
+    case = SimpleNamespace(pmus=pmus, case_id="toy", gen_buses=[10, 12], tie_lines=["6-7"])
+    off = {6: 0.0, 10: 0.2, 12: -0.1, 14: 0.0}
+    rec = Recording()
+    step = 1 / 30
+    for k in range(1, 80):
+        t = k * step
+        post = t > 2.05 + 1e-9
+        truth = {p.id: PmuTruth(60.0 + (off[p.bus] if post else 0.0), 0.0, 1.0, 0.0,
+                                [100.0] if p.lines else []) for p in pmus}
+        rec.ops.append(("s", t, truth))
+        if abs(t - 2.0) < 1e-9:
+            rec.ops.append(("e", t, APPLIED, 2.0))
+        if abs(t - 2.0667) < 1e-3:
+            rec.ops.append(("e", t, CLEARED, 2.05))
+        rec.ops.append(("d", t))
+
+    def caps():
+        return {"frames": FeatureCapture(["6-7"], [10, 12], 14),
+                "measured": FeatureCapture(["6-7"], [10, 12], 14, measured=True)}
+
+    import tac.runtime.plant as plant_mod
+
+    real = plant_mod.fleet_configs
+
+    def fleet_configs(case_, imp):  # the toy case's placement (no ANDES case behind it)
+        from tac.pmu import PmuFleetConfig
+        rows = [{**{k: v for k, v in imp.get("defaults", {}).items()}, "pmu_id": p.id,
+                 "bus": p.bus, "flows": p.lines} for p in pmus]
+        return PmuFleetConfig(seed=imp.get("seed", 0), pmus=rows).build()
+
+    plant_mod.fleet_configs = fleet_configs
+    try:
+        clean = replay(rec, case, {}, caps())["captured"]
+        lossy = replay(rec, case, {"seed": 4, "defaults": {"drop_prob": 0.3}}, caps())
+    finally:
+        plant_mod.fleet_configs = real
+    for v in ("frames", "measured"):
+        assert clean[v].y0 == pytest.approx([100.0, 0.2, -0.1], abs=1e-9)
+        assert clean[v].partial_channels == ()
+    got = lossy["captured"]
+    assert got["measured"].y0 == pytest.approx([100.0, 0.2, -0.1], abs=1e-9)
+    assert got["measured"].partial
+    assert np.abs(got["frames"].y0[1:] - [0.2, -0.1]).max() > 1e-3
