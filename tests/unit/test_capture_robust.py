@@ -137,3 +137,45 @@ def test_the_offline_chain_replays_a_plant_through_supervisor_and_capture():
     assert got["measured"].y0 == pytest.approx([100.0, 0.2, -0.1], abs=1e-9)
     assert got["measured"].partial
     assert np.abs(got["frames"].y0[1:] - [0.2, -0.1]).max() > 1e-3
+
+
+def _f_true(t, slope):
+    """A bus frequency: steady, a spike at the fault's inception (2.0 s), low during the fault,
+    a ramp after clearing (2.05 s), so that a report read at the wrong instant is off."""
+    if t <= 2.0 + 1e-9:
+        return 60.0
+    if t <= 2.0 + 1 / 30 + 1e-9:
+        return 61.0
+    if t <= 2.05 + 1e-9:
+        return 60.5
+    return 60.0 + slope * (t - 2.05)
+
+
+def test_deskew_reads_a_skewed_clock_at_its_offset_found_from_the_fault_inception():
+    slopes = {"f[10]": 1.0, "f[12]": -0.5, "f[14]": 0.2}
+    skew = {"f[10]": 0.05, "f[12]": -0.1, "f[14]": 0.0}  # +3 and -6 reports at 60 fps
+
+    def run(cap, skewed):
+        got = None
+        for k in range(0, 160):
+            t = k / 60
+            if k == 121:
+                cap.fault_applied(2.0)
+            if k == 124:
+                cap.fault_cleared(2.05)
+            vals = {"p[6-7]": 100.0}
+            for c, sl in slopes.items():
+                vals[c] = _f_true(t - (skew[c] if skewed else 0.0), sl)
+            got = got or cap.add_frame(t, vals, dict.fromkeys(CH, OK))
+        return got
+
+    clean = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), False)
+    plain = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), True)
+    cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
+    fixed = run(cap, True)
+    assert list(cap.skews) == [3, -6, 0]
+    assert fixed.y0 == pytest.approx(clean.y0, abs=1e-12)
+    assert np.abs(plain.y0[1:] - clean.y0[1:]).max() > 0.02
+    assert fixed.frame_time >= clean.frame_time  # the late clock's span was waited for
+    unskewed = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
+    assert np.array_equal(run(unskewed, False).y0, clean.y0) and list(unskewed.skews) == [0, 0, 0]

@@ -37,7 +37,7 @@ import numpy as np
 from tac.errors import ConfigError
 
 RUN_AFTER_CLEAR_S = 0.6  #: s of plant after clearing (the span's frames are out by ~0.25 s)
-VARIANTS = ("frames", "measured", "measured+fill")
+VARIANTS = ("frames", "measured", "measured+fill", "measured+fill+deskew")
 CLEAN = "clean"  #: the data set's y0
 
 
@@ -189,7 +189,8 @@ def make_captures(case, model, variants) -> dict:
         if v not in VARIANTS:
             raise ConfigError(f"--variants: {v!r} unknown; known: {', '.join(VARIANTS)}")
         out[v] = FeatureCapture(tie, gens, case.reference_bus, 1.0, case.spec.f_nominal,
-                                measured=v != "frames", fill=fill if "fill" in v else None)
+                                measured=v != "frames", fill=fill if "fill" in v else None,
+                                deskew="deskew" in v)
     return out
 
 
@@ -350,7 +351,9 @@ def write_report(out: Path, rows, table, meta: dict, variants, headline: str) ->
          "the span's complete frames, repaired ones included); `measured` = each channel "
          "averaged over its measured values only (repaired ones only where it has none); "
          "`measured+fill` = and the thin-data guard (a channel without any value takes the "
-         "model's training mean, and the decision is marked partial).", "",
+         "model's training mean, and the decision is marked partial); `+deskew` = and each "
+         "frequency channel read at its clock's offset, found from the instant its frequency "
+         "steps at the fault's inception (one instant at every bus).", "",
          "| scenario | capture | same pick as clean y0 | regret mean / max | TA vs fixed, mean "
          "(worst) | worse than fixed | no decision | partial y0 | y01 err mean / max | y02 err "
          "mean / max | span values repaired | span frames incomplete |",

@@ -12,7 +12,9 @@ Frames carry each value's quality (the supervisor's flags, tac.repair.quality). 
 accepted): y01's flow k over the window frames where it was measured, y02's generator j over
 the span's reports where it and the reference were both measured; repaired values count only
 where a channel has no measured one (it is then named in ``CapturedY0.unmeasured_channels``).
-With ``fill`` (the thin-data guard) a channel without any value at all (a PMU dead since
+With ``deskew`` a frequency channel whose step at the fault's inception shows at another stamp
+than the fault's is read at its clock's offset (:meth:`_skews`). With ``fill`` (the thin-data
+guard) a channel without any value at all (a PMU dead since
 before the window) takes ``fill``'s value for it instead of holding the decision forever; it
 is named in ``CapturedY0.filled_channels``. Whatever was not wholly measured is in
 ``CapturedY0.partial_channels``: the coordinator must say so (WARN, decision record).
@@ -23,6 +25,7 @@ from __future__ import annotations
 import bisect
 import math
 import re
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +42,9 @@ STAMP_TOL = 1e-6  #: s: a stamp this close to a span's end is on it (PMU stamps 
 SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: the APPLIED
 # signal may arrive that much behind the frames stamped after it and still find its window
 MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
+MAX_SKEW_S = 0.25  #: deskew: a PMU clock off by up to this much is found and corrected
+MIN_STEP_HZ = 0.005  #: deskew: a frequency excursion at fault inception smaller than this is
+# no evidence of the PMU's clock (its offset is left at 0)
 
 
 # the surrogate's feature names <-> what the online side must measure
@@ -99,13 +105,14 @@ class FeatureCapture:
     def __init__(self, tie_lines: list[str], gen_buses: list[int], reference_bus: int,
                  window_s: float = 1.0, f_nominal: float = 60.0,
                  features: FeatureDef = FEATURES, measured: bool = False,
-                 fill: np.ndarray | None = None) -> None:
+                 fill: np.ndarray | None = None, deskew: bool = False) -> None:
         self.flow_ch = [channel_flow(t) for t in tie_lines]
         self.gen_ch = [channel_freq(b) for b in gen_buses]
         self.ref_ch = channel_freq(reference_bus)
         self.window_s = window_s
         self.f_nominal, self.features = f_nominal, features
-        self.measured = measured
+        self.measured, self.deskew = measured, deskew
+        self.skews: np.ndarray | None = None  #: deskew: per frequency channel, reports
         self.fill = None if fill is None else np.asarray(fill, float)
         if self.fill is not None and self.fill.shape != (len(self.flow_ch) + len(self.gen_ch),):
             raise ConfigError(f"capture fill: {self.fill.shape[0]} values for "
@@ -208,7 +215,7 @@ class FeatureCapture:
                 or not self._times or self._times[-1] < self._ready - STAMP_TOL):
             return None
         t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
-        if self.measured or self.fill is not None:
+        if self.measured or self.fill is not None or self.deskew:
             got = self._by_channel()
             if got is None:
                 return None
@@ -244,6 +251,11 @@ class FeatureCapture:
         mfl = np.array([r[2] for r in win])
         f = np.array([r[1] for r in span])
         mf = np.array([r[3] for r in span])
+        if self.deskew:
+            got = self._deskewed()
+            if got is None:
+                return None  # a late clock's span is not all in yet
+            f, mf = got
         d = f[:, :-1] - f[:, -1:]  # per report, generator minus reference
         md = mf[:, :-1] & mf[:, -1:]  # both measured
         y0, part, unmeas, filled = [], [], [], []
@@ -269,6 +281,55 @@ class FeatureCapture:
         y0 = np.concatenate(y0)
         return (y0, len(win), int(np.all(np.isfinite(f), axis=1).sum()), tuple(part),
                 tuple(unmeas), tuple(filled))
+
+    def _skews(self) -> np.ndarray:
+        """Each frequency channel's clock offset, in reports: the fault's inception is one
+        instant at every bus, so a channel whose frequency steps away from its pre-fault level
+        at another stamp than the fault's (the first report after the APPLIED signal's time)
+        is off by the difference (a skewed PMU clock; C37.118's time quality says the same)."""
+        fps = self.features.fps
+        t_f = self.t_fault
+        times = self._times
+        a = bisect.bisect_left(times, t_f - MAX_SKEW_S - 0.5)
+        b = bisect.bisect_left(times, t_f - MAX_SKEW_S)
+        c = bisect.bisect_right(times, t_f + MAX_SKEW_S + STAMP_TOL)
+        n = len(self.gen_ch) + 1
+        out = np.zeros(n, dtype=int)
+        if b <= a or c <= b:
+            return out
+        pre = np.array([np.where(r[3], r[1], np.nan) for r in self._rows[a:b]])
+        win = np.array([np.where(r[3], r[1], np.nan) for r in self._rows[b:c]])
+        with warnings.catch_warnings():  # a channel never measured before: NaN, no offset
+            warnings.simplefilter("ignore", RuntimeWarning)
+            level = np.nanmedian(pre, axis=0)
+        e = np.abs(win - level)
+        t_exp = (math.floor(t_f * fps + 1e-6) + 1) / fps
+        tw = np.asarray(times[b:c])
+        for j in range(n):
+            ej = e[:, j]
+            if not np.isfinite(ej).any() or np.nanmax(ej) < MIN_STEP_HZ:
+                continue
+            first = int(np.flatnonzero(ej >= 0.25 * np.nanmax(ej))[0])
+            out[j] = int(round((tw[first] - t_exp) * fps))
+        return out
+
+    def _deskewed(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The span's reports per frequency channel, each read at its own clock's offset:
+        (values, measured) [n_reports, n_g + 1]; None until the latest clock's span is in."""
+        sk = self._skews()
+        self.skews = sk
+        fps = self.features.fps
+        tr = self.features.report_times(self.t_clear, self.f_nominal)
+        if self._times[-1] < tr[-1] + max(0, int(sk.max())) / fps - STAMP_TOL:
+            return None
+        f = np.full((len(tr), len(sk)), np.nan)
+        mf = np.zeros((len(tr), len(sk)), dtype=bool)
+        for j, k in enumerate(sk):
+            for i, t in enumerate(tr + k / fps):
+                p = bisect.bisect_left(self._times, t - STAMP_TOL)
+                if p < len(self._times) and abs(self._times[p] - t) <= STAMP_TOL:
+                    f[i, j], mf[i, j] = self._rows[p][1][j], self._rows[p][3][j]
+        return f, mf
 
     def why_no_y0(self) -> str:
         """Why no y0 has been captured for the current event (for the no-decision report)."""
