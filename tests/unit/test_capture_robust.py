@@ -179,3 +179,13 @@ def test_deskew_reads_a_skewed_clock_at_its_offset_found_from_the_fault_inceptio
     assert fixed.frame_time >= clean.frame_time  # the late clock's span was waited for
     unskewed = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
     assert np.array_equal(run(unskewed, False).y0, clean.y0) and list(unskewed.skews) == [0, 0, 0]
+
+
+def test_extend_takes_a_generator_unmeasured_in_the_span_from_the_reports_after_it():
+    rep = [("f[12]", t) for t in _span_times()]  # a loss burst over f[12]'s whole span
+    plain = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), rep, f_rep=59.95)
+    got = _run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, extend=12), rep,
+               f_rep=59.95)
+    assert plain.y0[2] == pytest.approx(-0.05, abs=1e-9)  # the repaired values
+    assert got.y0 == pytest.approx([100.0, 0.1, -0.1], abs=1e-9)  # measured, just after
+    assert "f[12]" in got.partial_channels

@@ -37,7 +37,10 @@ import numpy as np
 from tac.errors import ConfigError
 
 RUN_AFTER_CLEAR_S = 0.6  #: s of plant after clearing (the span's frames are out by ~0.25 s)
-VARIANTS = ("frames", "measured", "measured+fill", "measured+fill+deskew")
+VARIANTS = ("frames", "measured", "measured+extend", "measured+extend+fill",
+            "measured+extend+fill+deskew")
+EXTEND_REPORTS = 12  #: measured+extend: a generator without a measured report in the span
+# takes up to this many reports after it (0.2 s at 60 fps; a loss burst is 10 on average)
 CLEAN = "clean"  #: the data set's y0
 
 
@@ -190,7 +193,8 @@ def make_captures(case, model, variants) -> dict:
             raise ConfigError(f"--variants: {v!r} unknown; known: {', '.join(VARIANTS)}")
         out[v] = FeatureCapture(tie, gens, case.reference_bus, 1.0, case.spec.f_nominal,
                                 measured=v != "frames", fill=fill if "fill" in v else None,
-                                deskew="deskew" in v)
+                                deskew="deskew" in v,
+                                extend=EXTEND_REPORTS if "extend" in v else 0)
     return out
 
 
@@ -350,7 +354,10 @@ def write_report(out: Path, rows, table, meta: dict, variants, headline: str) ->
          "Capture variants: `frames` = the coordinator's capture as shipped (every value of "
          "the span's complete frames, repaired ones included); `measured` = each channel "
          "averaged over its measured values only (repaired ones only where it has none); "
-         "`measured+fill` = and the thin-data guard (a channel without any value takes the "
+         "`+extend` = a generator without any report measured with the reference's in the span "
+         "takes its measured reports minus the reference's measured mean, from the span, else "
+         f"from up to {EXTEND_REPORTS} reports after it (the decision waits for them); "
+         "`+fill` = and the thin-data guard (a channel without any value takes the "
          "model's training mean, and the decision is marked partial); `+deskew` = and each "
          "frequency channel read at its clock's offset, found from the instant its frequency "
          "steps at the fault's inception (one instant at every bus).", "",

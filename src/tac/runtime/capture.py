@@ -105,13 +105,14 @@ class FeatureCapture:
     def __init__(self, tie_lines: list[str], gen_buses: list[int], reference_bus: int,
                  window_s: float = 1.0, f_nominal: float = 60.0,
                  features: FeatureDef = FEATURES, measured: bool = False,
-                 fill: np.ndarray | None = None, deskew: bool = False) -> None:
+                 fill: np.ndarray | None = None, deskew: bool = False,
+                 extend: int = 0) -> None:
         self.flow_ch = [channel_flow(t) for t in tie_lines]
         self.gen_ch = [channel_freq(b) for b in gen_buses]
         self.ref_ch = channel_freq(reference_bus)
         self.window_s = window_s
         self.f_nominal, self.features = f_nominal, features
-        self.measured, self.deskew = measured, deskew
+        self.measured, self.deskew, self.extend = measured, deskew, extend
         self.skews: np.ndarray | None = None  #: deskew: per frequency channel, reports
         self.fill = None if fill is None else np.asarray(fill, float)
         if self.fill is not None and self.fill.shape != (len(self.flow_ch) + len(self.gen_ch),):
@@ -215,7 +216,7 @@ class FeatureCapture:
                 or not self._times or self._times[-1] < self._ready - STAMP_TOL):
             return None
         t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
-        if self.measured or self.fill is not None or self.deskew:
+        if self.measured or self.fill is not None or self.deskew or self.extend:
             got = self._by_channel()
             if got is None:
                 return None
@@ -277,10 +278,42 @@ class FeatureCapture:
                     part.append(ch)
                 if not ms[:, k].any():
                     unmeas.append(ch)
+            if off and self.extend:
+                got = self._extended(y, ms, f, mf)
+                if got is None:
+                    return None
             y0.append(y)
         y0 = np.concatenate(y0)
         return (y0, len(win), int(np.all(np.isfinite(f), axis=1).sum()), tuple(part),
                 tuple(unmeas), tuple(filled))
+
+    def _extended(self, y, md, f, mf):
+        """A generator whose span has no report measured with the reference's: its measured
+        reports minus the reference's measured mean, from the span, else from up to
+        ``extend`` reports after it (waited for: None until they are in). ``y`` is updated."""
+        lo, hi = self.span()
+        need = [j for j in range(len(self.gen_ch)) if not md[:, j].any()]
+        if not need:
+            return y
+        after = None
+        for j in need:
+            g = f[mf[:, j], j]
+            r = f[mf[:, -1], -1]
+            if g.size == 0:  # nothing in the span: the reports after it
+                if after is None:
+                    if self._times[-1] < hi + self.extend / self.features.fps - STAMP_TOL:
+                        return None
+                    a = bisect.bisect_right(self._times, hi + STAMP_TOL)
+                    b = bisect.bisect_right(self._times, hi + self.extend / self.features.fps
+                                            + STAMP_TOL)
+                    after = self._rows[a:b]
+                rows = [row for row in after if row[3][j]]
+                g = np.array([row[1][j] for row in rows])
+                rr = np.array([row[1][-1] for row in rows if row[3][-1]])
+                r = rr if rr.size else r
+            if g.size and r.size:
+                y[j] = g.mean() - r.mean()
+        return y
 
     def _skews(self) -> np.ndarray:
         """Each frequency channel's clock offset, in reports: the fault's inception is one
