@@ -19,7 +19,7 @@ def _run(cap, repaired_at=(), dead=(), f_rep=61.0):
     f[12] = 59.9, f[14] (reference) = 60.0. ``repaired_at``: (channel, frame time) pairs that
     the supervisor repaired with ``f_rep`` (a stale estimate); ``dead``: channels never there."""
     got = None
-    for k in range(0, 140):
+    for k in range(0, 160):
         t = k / 60
         if k == 120:
             cap.fault_applied(2.0)
