@@ -43,6 +43,8 @@ SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: 
 # signal may arrive that much behind the frames stamped after it and still find its window
 MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
 MAX_SKEW_S = 0.25  #: deskew: a PMU clock off by up to this much is found and corrected
+SKEW_DEADBAND = 1  #: deskew: an offset of this many reports or fewer is not corrected (on
+# unskewed WECC-179 PMUs the step showed one report off on some channels: 1 of 22 picks moved)
 MIN_STEP_HZ = 0.005  #: deskew: a frequency excursion at fault inception smaller than this is
 # no evidence of the PMU's clock (its offset is left at 0)
 
@@ -343,7 +345,8 @@ class FeatureCapture:
             if not np.isfinite(ej).any() or np.nanmax(ej) < MIN_STEP_HZ:
                 continue
             first = int(np.flatnonzero(ej >= 0.25 * np.nanmax(ej))[0])
-            out[j] = int(round((tw[first] - t_exp) * fps))
+            k = int(round((tw[first] - t_exp) * fps))
+            out[j] = k if abs(k) > SKEW_DEADBAND else 0
         return out
 
     def _deskewed(self) -> tuple[np.ndarray, np.ndarray] | None:
