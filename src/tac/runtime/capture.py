@@ -44,7 +44,7 @@ SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: 
 MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
 MAX_SKEW_S = 0.25  #: deskew: a PMU clock off by up to this much is found and corrected
 SKEW_DEADBAND = 1  #: deskew: an offset of this many reports or fewer is not corrected (on
-# unskewed WECC-179 PMUs the step showed one report off on some channels: 1 of 22 picks moved)
+# unskewed WECC-179 PMUs the step shows off on some channels: reports/impairments/wecc179)
 MIN_STEP_HZ = 0.005  #: deskew: a frequency excursion at fault inception smaller than this is
 # no evidence of the PMU's clock (its offset is left at 0)
 
