@@ -40,6 +40,7 @@
     use_sim_time: true
     model: ""
     steady_state_window_s: 1.0
+    y0_capture: measured+extend+fill  # y0 from measured values; a channel with none: the training mean, said (reports/impairments)
     heartbeat_timeout_s: 1.0
     search: auto
     compute_latency: "0.0"

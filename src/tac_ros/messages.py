@@ -81,6 +81,7 @@ def decision_msg(d: Decision) -> CoordinationDecision:
         ta_chosen=d.ta_chosen, ta_all_off=d.ta_all_off, excluded_dc_ids=d.excluded_dc_ids,
         inference_time_s=d.inference_time_s, model_id=d.model_id,
         switch_delay_s=d.switch_delay_s, ta_candidates=d.ta_candidates,
-        candidates=d.candidates, key_id=d.key_id, signature=d.signature)
+        candidates=d.candidates, partial_channels=d.partial_channels, key_id=d.key_id,
+        signature=d.signature)
     m.header.stamp, m.header.frame_id = stamp_of_ns(d.stamp_ns), "coordinator"
     return m

@@ -101,6 +101,14 @@ class CoordinatorParams(VerifyingNodeParams):
     case: str = Field("kundur", description="case name or path; must match the model's case hash")
     model: str = Field("", description="trained surrogate folder; empty = models/<case>/default")
     steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
+    y0_capture: Literal["measured+extend+fill", "frames", "measured", "measured+extend",
+                        "measured+extend+fill+deskew"] = Field(
+        "measured+extend+fill", description="how y0 is formed from the frames "
+        "(tac.runtime.capture.capture_for; reports/impairments: `tac validate impairments`): "
+        "measured = each channel from its measured values only, +extend = a generator with "
+        "none in y02's span waits for its next measured reports, +fill = a channel with no "
+        "value at all takes the model's training mean (the decision says so), frames = every "
+        "value, repaired ones included")
     heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
     search: str = Field("auto", description="auto | exhaustive | sequential | local")
     compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML",

@@ -19,6 +19,7 @@ from tac.coordinate.app import CoordinatorApp, Decision
 from tac.grid import load_case
 from tac.learn import load_model
 from tac.runtime import DcRoster, FeatureCapture, parse_feature_names, topics
+from tac.runtime.capture import capture_for
 from tac.runtime.auth import (
     DC_STATUS,
     FAULT_EVENT,
@@ -65,8 +66,8 @@ class CoordinatorNode(Node):
                         "commands and decisions go unsigned (agents holding keys refuse them); "
                         "statuses, events and frames are taken unchecked")
         self.app = CoordinatorApp(
-            coord, FeatureCapture(tie, gens, case.reference_bus, p.steady_state_window_s,
-                                  case.spec.f_nominal),
+            coord, capture_for(model, case.reference_bus, case.spec.f_nominal, p.y0_capture,
+                               p.steady_state_window_s),
             DcRoster(model.dc_ids, p.heartbeat_timeout_s), set(case.network["buses"]),
             signer=keys.signer if keys is not None else None,
             compute_latency=latency(p.compute_latency, "compute_latency"),

@@ -15,5 +15,7 @@ float64 switch_delay_s      # the switching delay (s after clearing) a delay-awa
                             # for (tac.runtime.switch_delay); NaN: a delay-blind model
 # Authentication (tac.runtime.auth): the coordinator's Ed25519 signature over key_id, decision_id,
 # event_id, dc_ids, q and header.stamp (not the estimates).
+string[] partial_channels   # y0's channels not wholly measured (repaired, none measured, or
+                            # filled with the training mean: tac.runtime.capture); empty: all
 string key_id
 uint8[] signature

@@ -15,7 +15,8 @@ from tac.coordinate.app import CoordinatorApp, Decision, SignedCommand
 from tac.grid import load_case
 from tac.latency import Latency, parse_config
 from tac.learn import load_model
-from tac.runtime import DcRoster, FeatureCapture, parse_feature_names
+from tac.runtime import DcRoster
+from tac.runtime.capture import DEFAULT_CAPTURE, capture_for
 from tac.runtime.auth import CommandVerifier, Signer, verify_decision
 from tac.runtime.effects import After, Dropped, Level, Log, Publish, Report, Reports
 from tac.runtime.switch_delay import SwitchDelay
@@ -36,11 +37,10 @@ def kundur():
     return case, model, Coordinator(model, threads=1)
 
 
-def make_app(kundur, *, lockstep=False, compute="0.0", signer=None):
+def make_app(kundur, *, lockstep=False, compute="0.0", signer=None, capture=DEFAULT_CAPTURE):
     case, model, coord = kundur
-    tie, gens = parse_feature_names(model.y0_names)
     return CoordinatorApp(
-        coord, FeatureCapture(tie, gens, case.reference_bus, 1.0, case.spec.f_nominal),
+        coord, capture_for(model, case.reference_bus, case.spec.f_nominal, capture),
         DcRoster(model.dc_ids, 5.0), set(case.network["buses"]),  # (heard at 0.4 s)
         signer=signer or Signer.generate(), compute_latency=parse_config(Latency, float(compute), source="test"),
         switch_delay=SwitchDelay.parse("measured"), lockstep=lockstep, case_id=case.case_id)
@@ -230,3 +230,74 @@ def test_a_clearing_without_its_fault_and_a_replayed_event_are_dropped(kundur):
     app.on_event(event(0), 2.0)
     (e,) = app.on_event(event(0), 2.01)
     assert isinstance(e, Dropped) and e.topic == "grid/events"
+
+
+def test_a_decision_on_partial_y0_says_so_and_names_the_channels(kundur):
+    """A generator-bus PMU dead for the whole event (its frequency MISSING in every frame): the
+    default capture decides with the model's training mean for it (the thin-data guard), WARN
+    in the log and on /diagnostics naming the channel, and the record carries it; the capture
+    of every value (frames) never completes: no decision."""
+    dead = None
+
+    def frame_dead(app, t):
+        nonlocal dead
+        f = frame(app, t)
+        dead = dead or next(c for c in f.channel_names if c.startswith("f[")
+                            and c != app.capture.ref_ch)
+        k = f.channel_names.index(dead)
+        f.values[k], f.quality[k] = math.nan, 255  # QUALITY_MISSING
+        return f
+    for capture, decides in ((DEFAULT_CAPTURE, True), ("frames", False)):
+        app = make_app(kundur, capture=capture)
+        out = []
+        for dc in app.dc_ids:
+            out += app.on_status(dc, status(dc, 0.4), 0.4)
+        for k in range(int(0.5 * FPS), int(2.6 * FPS)):
+            t = k / FPS
+            if abs(t - 2.0) < 0.5 / FPS:
+                out += app.on_frame(frame_dead(app, t), t)
+                out += app.on_event(event(0), 2.0)
+                continue
+            if abs(t - 2.05) < 0.5 / FPS:  # the clearing, on a frame's stamp
+                out += app.on_event(event(1), 2.05)
+            out += app.on_frame(frame_dead(app, t), t)
+        decisions = publishes(out, Decision)
+        assert bool(decisions) is decides, capture
+        if not decides:
+            continue
+        (dec,) = decisions
+        assert dead in dec.partial_channels
+        warn = [e for e in out if isinstance(e, Report) and e.level == Level.WARN]
+        assert warn and "partial y0" in warn[0].text and dead in warn[0].text
+        assert dead in warn[0].values["filled"]
+        assert any(isinstance(e, Log) and e.level == Level.WARN and dead in e.text for e in out)
+
+
+def test_unsigned_or_foreign_statuses_events_and_frames_change_nothing(kundur):
+    """With the senders' keys (tac.runtime.auth), what is not theirs is refused: the roster,
+    the capture and the decision stay as the genuine messages left them."""
+    from tac.runtime.auth import DC_STATUS, FAULT_EVENT, PMU_FRAME, MessageVerifier
+    from tac.runtime.effects import Refused
+
+    app = make_app(kundur)
+    agents = {dc: Signer.generate() for dc in app.dc_ids}
+    plant, sup = Signer.generate(), Signer.generate()
+    app.status_auth = MessageVerifier(DC_STATUS, {d: s.public_key for d, s in agents.items()})
+    app.event_auth = MessageVerifier(FAULT_EVENT, {"plant": plant.public_key})
+    app.frame_auth = MessageVerifier(PMU_FRAME, {"supervisor": sup.public_key})
+    dc = app.dc_ids[0]
+    forged = status(dc, 0.4, in_service=False)
+    forged.header.frame_id, forged.dc_id, forged.key_id, forged.signature = dc, dc, "", b""
+    out = app.on_status(dc, forged, 0.4)
+    assert [type(e) for e in out] == [Refused] and "unsigned" in out[0].reason
+    assert app.roster.state[dc].last_heard is None  # not heard: the forged status is nothing
+    ev = event(1)
+    ev.header.frame_id, ev.key_id, ev.signature = "grid", agents[dc].key_id, bytes(64)
+    out = app.on_event(ev, 2.05)
+    assert [type(e) for e in out] == [Refused] and "wrong key id" in out[0].reason
+    f = frame(app, 1.0)
+    f.header.frame_id, f.frame_index, f.repair_count, f.worst_latency_s = "supervisor", 1, 0, 0.0
+    f.key_id, f.signature = sup.key_id, bytes(64)
+    out = app.on_frame(f, 1.0)
+    assert [type(e) for e in out] == [Refused] and "bad signature" in out[0].reason
+    assert app.capture.why_no_y0() and app.decisions_sent == 0

@@ -78,6 +78,8 @@ class Decision:
     switch_delay_s: float
     ta_candidates: list[float] = field(default_factory=list)
     candidates: list[int] = field(default_factory=list)
+    #: y0's channels formed with repaired values, none measured, or filled (tac.runtime.capture)
+    partial_channels: list[str] = field(default_factory=list)
     stamp_ns: int = 0
     key_id: str = ""
     signature: bytes = b""
@@ -196,7 +198,9 @@ class CoordinatorApp:
         why = clock_mismatch(t, now)
         if why is not None:
             return [*out, ClockMismatch(FRAMES, why)]
-        got = self.capture.add_frame(t, dict(zip(msg.channel_names, msg.values, strict=True)))
+        names = list(msg.channel_names)
+        got = self.capture.add_frame(t, dict(zip(names, msg.values, strict=True)),
+                                     dict(zip(names, msg.quality, strict=True)))
         return out if got is None else out + self._decide(got, now)
 
     def health(self, now: float) -> list:
@@ -258,7 +262,8 @@ class CoordinatorApp:
             decision_id=self.decision_id, event_id=self.event_id, dc_ids=list(d.dc_ids),
             q=[float(v) for v in d.q], ta_chosen=d.S_hat_chosen, ta_all_off=d.S_hat_all_off,
             excluded_dc_ids=list(d.excluded), inference_time_s=d.inference_ms * 1e-3,
-            model_id=d.model_id, switch_delay_s=float(d.extra.get("delay_s", float("nan"))))
+            model_id=d.model_id, switch_delay_s=float(d.extra.get("delay_s", float("nan"))),
+            partial_channels=list(cap.partial_channels))
         if d.S_hat_all is not None:
             ok = np.isfinite(d.S_hat_all)
             rec.ta_candidates = [float(v) for v in d.S_hat_all[ok]]
@@ -273,6 +278,7 @@ class CoordinatorApp:
             out = self._send(rec, now + delay, now)
         else:  # the injected compute latency, on the node's clock (sim time)
             out = [After(delay, lambda t: self._send(rec, t, t))]
+        out += self._thin_data(cap)
         late = now - cap.t_clear
         if late > DECISION_DEADLINE_S:  # decided late, never skipped: said so
             text = (f"decision {self.decision_id} (fault {self.event_id}) taken late: "
@@ -280,6 +286,25 @@ class CoordinatorApp:
             out += [Log(Level.WARN, text),
                     Report(Level.WARN, text, {"event_id": self.event_id, "late_s": f"{late:.3f}"})]
         return out + [Log(Level.OK, self._describe(d, tau, live))]  # logging after sending
+
+    def _thin_data(self, cap: CapturedY0) -> list:
+        """A decision on y0 not wholly measured says so: WARN in the log and on /diagnostics,
+        naming the channels (its record carries them: partial_channels)."""
+        if not cap.partial_channels:
+            return []
+        parts = [f"{len(cap.partial_channels)} of {len(cap.y0)} y0 channels not wholly "
+                 f"measured ({_names(cap.partial_channels)})"]
+        if cap.unmeasured_channels:
+            parts.append(f"no measured value, repaired only: {_names(cap.unmeasured_channels)}")
+        if cap.filled_channels:
+            parts.append(f"no value at all, the training mean taken: "
+                         f"{_names(cap.filled_channels)}")
+        text = f"decision {self.decision_id} (fault {self.event_id}) on partial y0: " + \
+            "; ".join(parts)
+        values = {"event_id": self.event_id, "partial": len(cap.partial_channels),
+                  "unmeasured": ",".join(cap.unmeasured_channels),
+                  "filled": ",".join(cap.filled_channels)}
+        return [Log(Level.WARN, text), Report(Level.WARN, text, values)]
 
     def _describe(self, d, tau: float, live: list[str]) -> str:
         text = (f"decision {self.decision_id}: q={d.q.tolist()} S_hat={d.S_hat_chosen:.4g} "
@@ -329,3 +354,8 @@ class CoordinatorApp:
 
 
 Handler = Callable[..., list]
+
+
+def _names(channels, most: int = 8) -> str:
+    shown = ", ".join(channels[:most])
+    return shown + (f" and {len(channels) - most} more" if len(channels) > most else "")

@@ -18,9 +18,10 @@ Per event (OC, fault) of a data set made with the batch engine (bus angles kept)
 Each decision is scored against the data set's S of every combination (switched at the case's
 t_switch) and against the fixed set switched on before the fault (batch engine,
 ``run_events(pre_combo=fixed)``). Capture variants (``--variants``) are measured side by side
-on the same frames: ``frames`` (the graph's capture as shipped), ``measured`` (y0 from measured
-values only, repaired values only where a channel has none), ``measured+fill`` (and the
-thin-data guard). The report also holds the diagnosis: how far each scenario's y01 and y02 are
+on the same frames (tac.runtime.capture.CAPTURES; the first, ``measured+extend+fill``, is the
+coordinator's default ``y0_capture``): ``frames`` (the capture before issue 27: every value of
+the span, repaired ones included), ``measured`` (y0 from measured values only, repaired values
+only where a channel has none), ``+extend``, ``+fill`` (the thin-data guard), ``+deskew``. The report also holds the diagnosis: how far each scenario's y01 and y02 are
 from the clean (data set) y0, and how much of that is the supervisor's repair.
 """
 
@@ -35,12 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from tac.errors import ConfigError
+from tac.runtime import capture
+from tac.runtime.capture import CAPTURES, capture_for
 
 RUN_AFTER_CLEAR_S = 0.6  #: s of plant after clearing (the span's frames are out by ~0.25 s)
-VARIANTS = ("frames", "measured", "measured+extend", "measured+extend+fill",
-            "measured+extend+fill+deskew")
-EXTEND_REPORTS = 12  #: measured+extend: a generator without a measured report in the span
-# takes up to this many reports after it (0.2 s at 60 fps; a loss burst is 10 on average)
+VARIANTS = CAPTURES  #: tac.runtime.capture's, the coordinator's (y0_capture) first
 CLEAN = "clean"  #: the data set's y0
 
 
@@ -183,19 +183,10 @@ def fixed_pre(case, oc, faults: list[int], cache: Path) -> dict[int, float]:
 
 # -- the evaluation --------------------------------------------------------------------------
 def make_captures(case, model, variants) -> dict:
-    from tac.runtime.capture import FeatureCapture, parse_feature_names
-
-    tie, gens = parse_feature_names(model.y0_names)
-    fill = np.asarray(model.scaler.mean, float)[: len(tie) + len(gens)]
-    out = {}
     for v in variants:
         if v not in VARIANTS:
             raise ConfigError(f"--variants: {v!r} unknown; known: {', '.join(VARIANTS)}")
-        out[v] = FeatureCapture(tie, gens, case.reference_bus, 1.0, case.spec.f_nominal,
-                                measured=v != "frames", fill=fill if "fill" in v else None,
-                                deskew="deskew" in v,
-                                extend=EXTEND_REPORTS if "extend" in v else 0)
-    return out
+    return {v: capture_for(model, case.reference_bus, case.spec.f_nominal, v) for v in variants}
 
 
 def span_diagnosis(frames, cap, gen_ch, ref_ch) -> dict:
@@ -351,12 +342,13 @@ def write_report(out: Path, rows, table, meta: dict, variants, headline: str) ->
          "decision, every DC stays off. Scored against the data set's S of every combination "
          "(switched at t_switch) and the fixed set "
          f"({', '.join(meta['fixed_set'])}) switched on before the fault (batch engine).", "",
-         "Capture variants: `frames` = the coordinator's capture as shipped (every value of "
+         "Capture variants (the first is the coordinator's default, `y0_capture`): `frames` = "
+         "the capture before issue 27 (every value of "
          "the span's complete frames, repaired ones included); `measured` = each channel "
          "averaged over its measured values only (repaired ones only where it has none); "
          "`+extend` = a generator without any report measured with the reference's in the span "
          "takes its measured reports minus the reference's measured mean, from the span, else "
-         f"from up to {EXTEND_REPORTS} reports after it (the decision waits for them); "
+         f"from up to {capture.EXTEND_REPORTS} reports after it (the decision waits for them); "
          "`+fill` = and the thin-data guard (a channel without any value takes the "
          "model's training mean, and the decision is marked partial); `+deskew` = and each "
          "frequency channel read at its clock's offset, found from the instant its frequency "
@@ -462,7 +454,7 @@ def register(cli) -> None:
                    "bus angles kept (default: made with the batch engine under data/impairments)")
     v.add_argument("--variants", default=",".join(VARIANTS),
                    help=f"capture variants, comma list; the first is the last line's "
-                        f"(default {','.join(VARIANTS)})")
+                        f"(default {','.join(VARIANTS)}: the coordinator's first)")
     v.add_argument("--model", default=None, help="default models/<case>/default")
     v.add_argument("--seed", type=int, default=0, help="impairment seed (+ the fault bus)")
     v.add_argument("--out", default=None, help="report folder (default "

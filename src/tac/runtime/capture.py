@@ -395,3 +395,32 @@ class FeatureCapture:
         self._ready = math.inf
         self._times.clear()
         self._rows.clear()
+
+
+# -- the captures a coordinator (or the offline chain) can run ------------------------------
+CAPTURES = ("measured+extend+fill", "frames", "measured", "measured+extend",
+            "measured+extend+fill+deskew")  #: the first is the coordinator's default
+DEFAULT_CAPTURE = CAPTURES[0]
+EXTEND_REPORTS = 12  #: ``extend``: a generator without a measured report in the span takes up
+# to this many reports after it (0.2 s at 60 fps; a loss burst is 10 on average)
+
+
+def capture_for(model, reference_bus: int, f_nominal: float, kind: str = DEFAULT_CAPTURE,
+                window_s: float = 1.0) -> FeatureCapture:
+    """The capture ``kind`` for ``model``'s features (one of CAPTURES, measured side by side by
+    `tac validate impairments`, reports/impairments/): ``frames`` every value of the span's
+    complete frames, repaired ones included (the capture before issue 27); ``measured`` each
+    channel over its measured values only; ``+extend`` a generator with none in the span takes
+    its measured reports after it (EXTEND_REPORTS at most, the decision waits for them);
+    ``+fill`` the thin-data guard (a channel with no value at all takes the model's training
+    mean, and the decision says so); ``+deskew`` each frequency channel read at its clock's
+    offset, found from the fault's inception (not the default: it finds false offsets on some
+    unskewed PMUs)."""
+    if kind not in CAPTURES:
+        raise ConfigError(f"capture {kind!r}: not one of {', '.join(CAPTURES)}")
+    tie, gens = parse_feature_names(model.y0_names)
+    fill = np.asarray(model.scaler.mean, float)[: len(tie) + len(gens)]
+    return FeatureCapture(tie, gens, reference_bus, window_s, f_nominal,
+                          measured=kind != "frames", fill=fill if "fill" in kind else None,
+                          deskew="deskew" in kind,
+                          extend=EXTEND_REPORTS if "extend" in kind else 0)
