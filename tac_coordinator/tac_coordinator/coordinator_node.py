@@ -19,7 +19,6 @@ from tac.coordinate.app import CoordinatorApp, Decision
 from tac.grid import load_case
 from tac.learn import load_model
 from tac.runtime import DcRoster, FeatureCapture, parse_feature_names, topics
-from tac.runtime.capture import capture_for
 from tac.runtime.auth import (
     DC_STATUS,
     FAULT_EVENT,
@@ -28,6 +27,7 @@ from tac.runtime.auth import (
     KEY_SUPERVISOR,
     PMU_FRAME,
 )
+from tac.runtime.capture import capture_for
 from tac.runtime.lockstep import COORDINATOR, SUPERVISOR, Tick
 from tac.runtime.switch_delay import SwitchDelay
 from tac_msgs.msg import CoordinationDecision, DcStatus, FaultEvent, PmuFrame, SwitchCommand

@@ -16,8 +16,8 @@ from tac.grid import load_case
 from tac.latency import Latency, parse_config
 from tac.learn import load_model
 from tac.runtime import DcRoster
-from tac.runtime.capture import DEFAULT_CAPTURE, capture_for
 from tac.runtime.auth import CommandVerifier, Signer, verify_decision
+from tac.runtime.capture import DEFAULT_CAPTURE, capture_for
 from tac.runtime.effects import After, Dropped, Level, Log, Publish, Report, Reports
 from tac.runtime.switch_delay import SwitchDelay
 from tac_ros.workspace import repo_root
