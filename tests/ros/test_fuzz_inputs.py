@@ -274,7 +274,7 @@ class Fuzzed:
     def report_every_refusal(self) -> None:
         """Every refusal on /diagnostics, not one per topic and kind every few seconds: this
         file counts each message's report (the rate limit is test_refusal_log's and
-        test_message_auth's)."""
+        tests/ros/test_forged_messages.py's)."""
         for node in self.h.nodes:
             if hasattr(node, "diag"):
                 node.diag.refusals.period_s = 0.0
@@ -502,7 +502,8 @@ SIGNERS: dict = {}  #: key name -> Signer, from the module graph's key ring (fix
 
 def sign_as(name: str, kind: str, msg):
     """Sign ``msg`` as the graph's ``name`` would (a well-formed input must pass the
-    authentication to reach the checks behind it; test_message_auth fuzzes the signatures)."""
+    authentication to reach the checks behind it; tests/unit/test_message_auth.py fuzzes the
+    signed fields)."""
     from tac.runtime import auth
 
     kinds = {"PmuBatch": auth.PMU_BATCH, "PmuFrame": auth.PMU_FRAME,

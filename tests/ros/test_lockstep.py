@@ -40,8 +40,10 @@ def _swallow(pub, when):
     return gone
 
 
-def _run_once(tamper=None, timeout_s: float = 30.0):
-    """One lockstep run (plant as fast as the barrier allows); ``tamper(nodes)`` before it starts."""
+def _run_once(tamper=None, timeout_s: float = 30.0, intrude=None):
+    """One lockstep run (plant as fast as the barrier allows); ``tamper(nodes)`` before it starts;
+    ``intrude(harness, nodes)``: a foreign node of its own in the harness (its result is
+    ``tampered``)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tac_ros.convert import to_seconds
@@ -59,7 +61,7 @@ def _run_once(tamper=None, timeout_s: float = 30.0):
                                                           "kundur.yaml", extra=extra).items()}
         diags = []
         h.node("probe").create_subscription(DiagnosticArray, "/diagnostics", diags.append, 500)
-        tampered = tamper(nodes) if tamper else None
+        tampered = tamper(nodes) if tamper else intrude(h, nodes) if intrude else None
         sim = nodes["grid_sim"]
         t0 = time.perf_counter()
         assert h.spin_until(lambda: sim.done, 240.0), f"plant stuck at t={sim.plant.t:.3f}"
@@ -72,6 +74,7 @@ def _run_once(tamper=None, timeout_s: float = 30.0):
             q_log=sorted(tuple(x) for x in sim.plant.result()["q_log"]),
             S=sim.plant.result()["S"], stamp=to_seconds(d.header.stamp), q=list(d.q),
             step=sim.app.step_s, lockstep=sim.lockstep.summary(), tampered=tampered, wall=wall,
+            statuses_refused=sim.app.status_auth.rejected + sim.app.status_auth.duplicates,
             errors=[st.message for a in diags for st in a.status if st.level == b"\x02"])
     finally:
         h.close()
@@ -130,3 +133,37 @@ def test_lost_command_stops_the_barrier_loudly_naming_what_is_missing(reference)
     assert any(f"{role}: {want}" in e and "no longer guaranteed deterministic" in e
                for e in r.errors), r.errors
     assert dc not in {d for _, d, _ in r.q_log}  # the run went on without that DC's command
+
+
+def test_a_forged_status_flood_changes_neither_the_decision_nor_the_switching(reference):
+    """Issue 32's target: a foreign node floods every DC's status topic at 10 Hz (out of
+    service, q = 0, decision 0, unsigned, stamped at the plant's time) for the whole run, the
+    fault included. Lockstep makes the run repeatable: the decision, its instant, every
+    switching of the plant and S are those of the unattacked run, bit for bit; every forged
+    status was refused by the plant."""
+    def flood(h, nodes):
+        from rclpy.clock import Clock, ClockType
+
+        from tac.runtime import topics
+        from tac_msgs.msg import DcStatus
+        from tac_ros.convert import to_stamp
+
+        node, sim = h.node("intruder"), nodes["grid_sim"]
+        dcs = list(sim.case.dc_ids)
+        pubs = {dc: node.create_publisher(DcStatus, topics.dc_status(dc), 50) for dc in dcs}
+        sent = []
+
+        def fire():
+            for dc in dcs:
+                m = DcStatus(dc_id=dc, applied_q=0.0, in_service=False, decision_id=0)
+                m.header.stamp, m.header.frame_id = to_stamp(sim.plant.t), dc
+                pubs[dc].publish(m)
+                sent.append(dc)
+        node.create_timer(0.1, fire, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        return sent
+    r = _run_once(intrude=flood)
+    assert len(r.tampered) >= 3 * 10, "the flood did not run"
+    assert (r.q, r.stamp, r.q_log, r.S) == (reference.q, reference.stamp, reference.q_log,
+                                            reference.S)
+    assert r.statuses_refused >= len(r.tampered) - 3 * 2  # (the last ones may be in flight)
+    assert not r.lockstep["dropped"]
