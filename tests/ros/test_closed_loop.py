@@ -109,6 +109,32 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
         assert lone.last_decision.ta_chosen == pytest.approx(original.ta_chosen, rel=1e-6)
     finally:
         replay.close()
+    # the same frames through the coordinator's capture offline, without ROS (what `tac
+    # validate impairments` runs): the same y0, so the same decision, bit for bit
+    from tac.coordinate import Coordinator
+    from tac.grid import load_case
+    from tac.learn import load_model
+    from tac.runtime.capture import capture_for, first_y0
+    from tac_ros.convert import to_seconds
+    from tac_tools.bag import decode
+
+    case = load_case("kundur")
+    model = load_model(repo / "models" / "kundur" / "default", case_hash=case.hash)
+    inputs = []
+    for m in msgs:
+        if m.topic == "/grid/events":
+            e = decode(m)
+            inputs.append(("event", e.kind, e.fault_time_s if e.kind == 0 else e.clear_time_s))
+        elif m.topic == "/supervisor/frames":
+            f = decode(m)
+            names = list(f.channel_names)
+            inputs.append(("frame", to_seconds(f.header.stamp), dict(zip(names, f.values)),
+                           dict(zip(names, f.quality))))
+    y0 = first_y0(capture_for(model, case.reference_bus, case.spec.f_nominal), inputs)
+    assert y0 is not None, "the bag's frames give no y0 offline"
+    d = Coordinator(model, threads=1).decide(y0.y0, [True] * len(model.dc_ids))
+    assert [float(v) for v in d.q] == list(original.q)
+    assert d.S_hat_chosen == original.ta_chosen  # bit for bit
 
 
 def test_malformed_frame_is_dropped_with_a_diagnostic(ros, tac_keys):

@@ -37,7 +37,7 @@ import numpy as np
 
 from tac.errors import ConfigError
 from tac.runtime import capture
-from tac.runtime.capture import CAPTURES, capture_for
+from tac.runtime.capture import APPLIED_EVENT, CAPTURES, CLEARED_EVENT, capture_for, first_y0
 
 RUN_AFTER_CLEAR_S = 0.6  #: s of plant after clearing (the span's frames are out by ~0.25 s)
 VARIANTS = CAPTURES  #: tac.runtime.capture's, the coordinator's (y0_capture) first
@@ -113,22 +113,19 @@ def replay(rec: Recording, case, impairments: dict, captures: dict, lag: float =
             effects = app.on_tick(samples, t)
             step_events, pending = pending, []
             # the plant's events of a step come with that step (announced after stepping)
-            for name, cap in captures.items():
-                for _, _, kind, te in step_events:
-                    r = cap.fault_applied(te) if kind == APPLIED else cap.fault_cleared(te)
-                    if r is not None and got[name] is None:
-                        got[name] = r
+            inputs = [("event", APPLIED_EVENT if kind == APPLIED else CLEARED_EVENT, te)
+                      for _, _, kind, te in step_events]
             for e in effects:
                 f = getattr(e, "record", None)
                 if not hasattr(f, "channels"):
                     continue
                 frames.append(f)
-                vals = dict(zip(f.channels, f.values, strict=True))
-                qual = dict(zip(f.channels, (int(q) for q in f.quality), strict=True))
-                for name, cap in captures.items():
-                    r = cap.add_frame(f.time, vals, qual)
-                    if r is not None and got[name] is None:
-                        got[name] = r
+                inputs.append(("frame", f.time, dict(zip(f.channels, f.values, strict=True)),
+                               dict(zip(f.channels, (int(q) for q in f.quality), strict=True))))
+            for name, cap in captures.items():
+                r = first_y0(cap, inputs)
+                if r is not None and got[name] is None:
+                    got[name] = r
     return {"captured": got, "frames": frames, "stats": sup.diagnostics()}
 
 

@@ -424,3 +424,25 @@ def capture_for(model, reference_bus: int, f_nominal: float, kind: str = DEFAULT
                           measured=kind != "frames", fill=fill if "fill" in kind else None,
                           deskew="deskew" in kind,
                           extend=EXTEND_REPORTS if "extend" in kind else 0)
+
+
+APPLIED_EVENT, CLEARED_EVENT = 0, 1  #: FaultEvent.KIND_APPLIED / KIND_CLEARED
+
+
+def first_y0(capture: FeatureCapture, inputs) -> CapturedY0 | None:
+    """Feed ``capture``, in order, what a coordinator gets: ``("event", kind, t)`` (a fault
+    applied at its fault time, or cleared at its clearing time) and ``("frame", t, values,
+    quality)`` (name -> value, name -> flag); the first y0 it completes, or None. The
+    coordinator's capture, offline: `tac validate impairments` and a recorded bag's frames
+    (tests/ros/test_closed_loop.py) go through it."""
+    got = None
+    for item in inputs:
+        if item[0] == "event":
+            _, kind, t = item
+            r = capture.fault_applied(t) if kind == APPLIED_EVENT else capture.fault_cleared(t)
+        else:
+            _, t, values, quality = item
+            r = capture.add_frame(t, values, quality)
+        if r is not None and got is None:
+            got = r
+    return got
