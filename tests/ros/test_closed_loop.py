@@ -128,8 +128,9 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
         elif m.topic == "/supervisor/frames":
             f = decode(m)
             names = list(f.channel_names)
-            inputs.append(("frame", to_seconds(f.header.stamp), dict(zip(names, f.values)),
-                           dict(zip(names, f.quality))))
+            inputs.append(("frame", to_seconds(f.header.stamp),
+                           dict(zip(names, f.values, strict=True)),
+                           dict(zip(names, f.quality, strict=True))))
     y0 = first_y0(capture_for(model, case.reference_bus, case.spec.f_nominal), inputs)
     assert y0 is not None, "the bag's frames give no y0 offline"
     d = Coordinator(model, threads=1).decide(y0.y0, [True] * len(model.dc_ids))
