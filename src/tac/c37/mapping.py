@@ -72,6 +72,8 @@ class StreamMap(BaseModel):
 
     format: NumberFormat = Field("float", description="number format of phasors, FREQ/DFREQ and "
                                  "analogs: float, or int16 (16-bit integers with CFG scales)")
+    freq_format: NumberFormat | None = Field(None, description="FREQ/DFREQ's own format; None: "
+                                             "``format``")
     polar: bool = True
     fnom: Literal[50.0, 60.0] = 60.0
     pdc_idcode: int = Field(65000, ge=1, le=65534, description="ID code of the concentrated stream")
@@ -115,7 +117,9 @@ class StreamMap(BaseModel):
     def format_word(self) -> int:
         f = fr.FMT_POLAR if self.polar else 0
         if self.format == "float":
-            f |= fr.FMT_PHASOR_FLOAT | fr.FMT_ANALOG_FLOAT | fr.FMT_FREQ_FLOAT
+            f |= fr.FMT_PHASOR_FLOAT | fr.FMT_ANALOG_FLOAT
+        if (self.freq_format or self.format) == "float":
+            f |= fr.FMT_FREQ_FLOAT
         return f
 
     def station(self, ch: PmuChannels, cfgcnt: int = 0) -> fr.StationConfig:

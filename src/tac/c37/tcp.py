@@ -27,6 +27,7 @@ from tac.c37.stream import FrameReader
 log = logging.getLogger("tac.c37")
 
 Say = Callable[[int, str], None]  #: (logging level, text)
+COMMAND_GAP_S = 0.05  #: between two command frames the client sends in a row
 
 
 def _say_log(level: int, text: str) -> None:
@@ -289,6 +290,8 @@ class Client:
                         if not self.connected.is_set():
                             if self.ask_header:
                                 self._cmd(sock, fr.CMD_SEND_HDR)
+                                # apart: some PMUs read one command per recv() (pyc37 does)
+                                self._stop.wait(COMMAND_GAP_S)
                             self._cmd(sock, fr.CMD_DATA_ON)
                             self.connected.set()
                     elif isinstance(item, fr.DataFrame):
