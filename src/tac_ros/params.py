@@ -154,6 +154,61 @@ class ViewParams(NodeParams):
                                         "messages forwarded (wall s)")
 
 
+class C37ServerParams(NodeParams):
+    """`c37_server` (tac_c37): grid/pmu_batch served as IEEE C37.118.2 over TCP (tac.c37). It
+    signs nothing: it checks the plant's signature on the batches (trusted_keys)."""
+
+    trusted_keys: str = Field("", description="folder of the graph's public keys: a batch must "
+                              "be signed by plant.pub; empty: refused unless insecure")
+    insecure: bool = Field(False, description="serve batches unchecked (WARN at start and on "
+                           "/diagnostics)")
+    auth_window_s: float = Field(5.0, gt=0, description="a batch stamped more than this many s "
+                                 "off this node's clock is refused as stale / future")
+
+    case: str = Field("kundur", description="the graph's case: its PMU placement makes the CFG-2")
+    pmu_config: str = Field("", description="the PMU YAML the plant uses (reporting rate)")
+    host: str = Field("127.0.0.1", description="address the C37 servers bind (a PDC connects)")
+    port: int = Field(4712, ge=0, le=65535, description="TCP port of the concentrated stream "
+                      "(every PMU's block in one frame, ID code pdc_idcode); 0 = any free one "
+                      "(logged)")
+    per_pmu_base_port: int = Field(0, ge=0, le=65535, description="> 0: PMU i (the case's order) "
+                                   "also has its own stream on this port + i (ID code = its "
+                                   "bus); 0 = none")
+    pdc_idcode: int = Field(65000, ge=1, le=65534, description="ID code of the concentrated stream")
+    format: Literal["float", "int16"] = Field("float", description="number format of phasors, "
+                                              "analogs and FREQ/DFREQ (int16: 16-bit integers "
+                                              "with the CFG's scales)")
+    freq_format: Literal["", "float", "int16"] = Field("", description="FREQ/DFREQ's own format; "
+                                                       "empty = format")
+    wait_s: float = Field(0.1, ge=0, description="concentrated stream: a slot is sent once every "
+                          "PMU is in or this many s (sim) after its time; a PMU missing then is "
+                          "sent absent (STAT bits 15-14 = 10)")
+    soc_offset_s: float = Field(0.0, ge=0, description="SOC = sample stamp + this (s): 0 sends "
+                                "sim time as is (1970); e.g. the run's start in Unix time")
+    time_quality: int = Field(0, ge=0, le=7, description="STAT bits 8-6 of a PMU in sync")
+    diagnostics_period_s: float = Field(1.0, gt=0, description="/diagnostics period (wall s)")
+
+
+class C37ClientParams(SignedNodeParams):
+    """`c37_client` (tac_c37): a C37.118.2 server (a PMU, a PDC) read into signed
+    grid/pmu_batch (signing_key: the plant's key)."""
+
+    case: str = Field("kundur", description="the graph's case: the PMU ids the batches carry")
+    pmu_config: str = Field("", description="the PMU YAML of the graph (reporting rate: a CFG "
+                            "at another data rate is refused)")
+    host: str = Field("127.0.0.1", description="the C37 server to read")
+    port: int = Field(4712, ge=1, le=65535, description="its TCP port")
+    mapping: str = Field("", description="YAML (tac.c37.mapping.StreamMap) tying the stream's ID "
+                         "codes and channel names to the case's PMU ids; empty = the map "
+                         "c37_server serves for the case (ID code = bus)")
+    soc_offset_s: float = Field(0.0, ge=0, description="sample stamp = SOC + FRACSEC - this (s)")
+    per_pmu_topics: bool = Field(False, description="also publish grid/pmu/<id> (unsigned "
+                                 "PmuSamples)")
+    backoff_s: float = Field(0.5, gt=0, description="reconnect after this many s, doubling")
+    backoff_max_s: float = Field(10.0, gt=0, description="the longest wait between reconnects")
+    diagnostics_period_s: float = Field(1.0, gt=0, description="/diagnostics period (wall s)")
+
+
 def latency(spec: str, name: str):
     """A `tac.latency.Latency` from its YAML text (a number = fixed seconds)."""
     from tac.latency import Latency, parse_config

@@ -236,7 +236,11 @@ class Client:
     def _run(self) -> None:
         delay = self.backoff_s
         while not self._stop.is_set():
-            why = self._session()
+            try:
+                why = self._session()
+            except Exception as exc:  # a callback's bug: said, and the client goes on
+                log.exception("c37 client session")
+                why = (True, f"error in the client: {exc!r}")
             self.connected.clear()
             if self._stop.is_set():
                 break
