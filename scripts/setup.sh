@@ -37,7 +37,7 @@ else
 fi
 
 # -- colcon build (merged install: install/{lib,share}) ----------------------------------------
-src_files=$(find tac_msgs tac_grid_sim tac_supervisor tac_coordinator tac_ibr_agents tac_view -type f \
+src_files=$(find tac_msgs tac_grid_sim tac_supervisor tac_coordinator tac_ibr_agents tac_view tac_c37 -type f \
   \( -name '*.msg' -o -name '*.srv' -o -name '*.py' -o -name 'CMakeLists.txt' -o -name 'package.xml' -o -name 'setup.*' -o -path '*/resource/*' \) | sort)
 build_hash="$(printf '%s\n' "$deps_hash" $src_files | cat - $src_files | sha256sum | cut -c1-16)"
 if [ "$(cat install/.tac-build 2>/dev/null)" != "$build_hash" ]; then
