@@ -66,6 +66,33 @@
     backlog: 1024              # messages queued per client (oldest dropped)
     discover_period_s: 1.0
     diagnostics_period_s: 5.0
+/**/c37_server:                # IEEE C37.118.2 out: grid/pmu_batch served to a PDC (optional; README, HIL)
+  ros__parameters:
+    use_sim_time: true
+    auth_window_s: 5.0
+    pmu_config: ""
+    host: 127.0.0.1
+    port: 4712                 # the concentrated stream (every PMU in one frame)
+    per_pmu_base_port: 0       # > 0: PMU i also on its own port (base + i)
+    pdc_idcode: 65000
+    format: float
+    freq_format: ""
+    wait_s: 0.1
+    soc_offset_s: 0.0
+    time_quality: 0
+    diagnostics_period_s: 1.0
+/**/c37_client:                # IEEE C37.118.2 in: a PMU or a PDC read into grid/pmu_batch (optional; README, HIL)
+  ros__parameters:
+    use_sim_time: true
+    pmu_config: ""
+    host: 127.0.0.1
+    port: 4712
+    mapping: ""                # empty: the map c37_server serves for the case (ID code = bus)
+    soc_offset_s: 0.0
+    per_pmu_topics: false
+    backoff_s: 0.5
+    backoff_max_s: 10.0
+    diagnostics_period_s: 1.0
 /**:
   ros__parameters:
     case: wecc179   # the graph's case, for every node

@@ -226,6 +226,8 @@ PARAMS_BY_EXECUTABLE: dict[str, type[NodeParams]] = {
     "coordinator": CoordinatorParams,
     "ibr_agent": IbrAgentParams,
     "view": ViewParams,
+    "c37_server": C37ServerParams,
+    "c37_client": C37ClientParams,
 }
 EXECUTABLE_BY_PARAMS = {m: e for e, m in PARAMS_BY_EXECUTABLE.items()}
 
@@ -313,7 +315,8 @@ def load_params_file(path: str | Path, model: type[NodeParams], node: str | None
 #: node -> its parameter model, in the graph's order (docs/DESIGN.md "Node parameters")
 NODE_PARAMS: dict[str, type[NodeParams]] = {
     "grid_sim": GridSimParams, "supervisor": SupervisorParams, "coordinator": CoordinatorParams,
-    "ibr_agent": IbrAgentParams, "view": ViewParams}
+    "ibr_agent": IbrAgentParams, "view": ViewParams, "c37_server": C37ServerParams,
+    "c37_client": C37ClientParams}
 
 
 def markdown_tables() -> str:

@@ -120,7 +120,8 @@ def load_graph(path: str | Path) -> GraphSpec:
 
 
 KEY_NAME_OF = {"grid_sim": auth_names.KEY_PLANT, "supervisor": auth_names.KEY_SUPERVISOR,
-               "coordinator": auth_names.KEY_COORDINATOR}  #: executable -> its key (agents: the DC)
+               "coordinator": auth_names.KEY_COORDINATOR, "c37_client": auth_names.KEY_PLANT,
+               "c37_server": auth_names.KEY_PLANT}  #: executable -> its key (agents: the DC)
 
 
 def key_ring(spec: GraphSpec, source: str, needed: bool):
@@ -152,10 +153,13 @@ def key_ring(spec: GraphSpec, source: str, needed: bool):
 
 
 def key_params(ring, executable: str, dc: str | None) -> dict[str, Any]:
-    """A node's key parameters from the graph's ring (``insecure`` when there is none)."""
+    """A node's key parameters from the graph's ring (``insecure`` when there is none): those
+    its model has (c37_server only checks: trusted_keys, no signing_key)."""
     if ring is None:
         return {"insecure": True}
-    return ring.params(dc if executable == "ibr_agent" else KEY_NAME_OF[executable])
+    fields = PARAMS_BY_EXECUTABLE[executable].model_fields
+    given = ring.params(dc if executable == "ibr_agent" else KEY_NAME_OF[executable])
+    return {k: v for k, v in given.items() if k in fields}
 
 
 def _param_arg(key: str, value: Any) -> str:
@@ -180,7 +184,7 @@ def expand(spec: GraphSpec, source: str = "graph", extra: dict[str, dict] | None
         if n.executable not in PARAMS_BY_EXECUTABLE:
             raise ConfigError(f"{source}: unknown executable {n.executable!r}")
     keyed = {n.executable for n in spec.nodes
-             if "signing_key" in PARAMS_BY_EXECUTABLE[n.executable].model_fields}
+             if "trusted_keys" in PARAMS_BY_EXECUTABLE[n.executable].model_fields}
     ring = key_ring(spec, source, bool(keyed))
     for n in spec.nodes:
         model = PARAMS_BY_EXECUTABLE[n.executable]

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.ros
 
 EXECUTABLES = [("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor"),
                ("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent"),
-               ("tac_view", "view")]
+               ("tac_view", "view"), ("tac_c37", "c37_server"), ("tac_c37", "c37_client")]
 
 
 def _tac(*args, **kw):
@@ -47,11 +47,13 @@ def test_executable_starts_is_seen_and_stops(ros, repo, tac_keys, package, execu
     its keys from the ring of `tac keys init`."""
     params = repo / "config" / "nodes" / "kundur.yaml"
     ns = "/probe/ibr/dc6" if executable == "ibr_agent" else "/probe"
-    name = {"grid_sim": "plant", "ibr_agent": "dc6"}.get(executable, executable)
-    keys = [] if executable == "view" else [
-        a for k, v in tac_keys.params(name).items() for a in ("-p", f"{k}:={v}")]
-    extra = {"ibr_agent": ["-p", "dc_id:=dc6"],
-             "view": ["-p", "port:=0"]}.get(executable, []) + keys  # (view: any free port)
+    name = {"grid_sim": "plant", "ibr_agent": "dc6", "c37_server": "plant",
+            "c37_client": "plant"}.get(executable, executable)
+    fields = PARAMS_BY_EXECUTABLE[executable].model_fields
+    keys = [a for k, v in tac_keys.params(name).items() if k in fields
+            for a in ("-p", f"{k}:={v}")]
+    extra = {"ibr_agent": ["-p", "dc_id:=dc6"], "view": ["-p", "port:=0"],
+             "c37_server": ["-p", "port:=0"]}.get(executable, []) + keys  # (port 0: any free)
     proc = subprocess.Popen(
         _tac("run", package, executable, "--ros-args", "--params-file", str(params),
              "-r", f"__ns:={ns}", *extra),
@@ -96,7 +98,8 @@ def test_agent_of_a_dc_not_in_the_case_refuses_to_start(repo):
 
 @pytest.mark.parametrize(("package", "executable"),
                          [("tac_coordinator", "coordinator"), ("tac_ibr_agents", "ibr_agent"),
-                          ("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor")])
+                          ("tac_grid_sim", "grid_sim"), ("tac_supervisor", "supervisor"),
+                          ("tac_c37", "c37_client")])
 def test_a_node_without_its_key_refuses_to_start(repo, package, executable):
     params = repo / "config" / "nodes" / "kundur.yaml"
     out = subprocess.run(

@@ -59,16 +59,15 @@ def test_the_topic_table_is_the_graph_topics():
 def test_the_node_packages_and_executables():
     rows = {}
     for line in _section("Layout").splitlines():
-        m = re.match(r"^\| `(tac_\w+)` \| ament_python \| `(\w+)`", line)
+        m = re.match(r"^\| `(tac_\w+)` \| ament_python \| ([^|]+)\|", line)
         if m:
-            rows[m[1]] = m[2]
+            rows[m[1]] = set(re.findall(r"`(\w+)`", m[2]))
     packages = {}
     for cfg in sorted(ROOT.glob("tac_*/setup.cfg")):
         parser = configparser.ConfigParser()
         parser.read(cfg)
         scripts = parser["options.entry_points"]["console_scripts"].strip().splitlines()
-        assert len(scripts) == 1, cfg
-        packages[cfg.parent.name] = scripts[0].split("=")[0].strip()
+        packages[cfg.parent.name] = {s.split("=")[0].strip() for s in scripts}
     assert rows == packages
 
 

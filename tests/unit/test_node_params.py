@@ -17,7 +17,8 @@ from tac_ros.params import (
 )
 
 NODES = {"grid_sim": "/grid_sim", "supervisor": "/supervisor", "coordinator": "/coordinator",
-         "ibr_agent": "/ibr/dc6/ibr_agent", "view": "/view"}
+         "ibr_agent": "/ibr/dc6/ibr_agent", "view": "/view", "c37_server": "/c37_server",
+         "c37_client": "/c37_client"}
 
 
 @pytest.mark.parametrize("case", ["kundur", "wecc179"])
