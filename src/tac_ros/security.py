@@ -92,6 +92,23 @@ def keys_for(node, diag, p, name: str, trusts: list[str], insecure_means: str
     return NodeKeys(signer, trusted, getattr(p, "auth_window_s", 0.0))
 
 
+def trusted_for(node, diag, p, trusts: list[str], insecure_means: str) -> dict | None:
+    """The public keys of ``trusts`` for a node that only checks (it signs nothing: c37_server),
+    from its ``trusted_keys``; None when insecure (WARN)."""
+    if not p.trusted_keys:
+        if p.insecure:
+            _insecure(node, diag, insecure_means)
+            return None
+        raise ConfigError(
+            f"node {node.get_fully_qualified_name()}: no trusted_keys given: what it takes must "
+            f"carry its sender's signature (-p trusted_keys:=DIR, the graph's key folder: `tac "
+            f"keys init`), or -p insecure:=true to run without")
+    try:
+        return load_trusted(p.trusted_keys, trusts)
+    except ConfigError as exc:
+        raise ConfigError(f"node {node.get_fully_qualified_name()}: trusted_keys: {exc}") from None
+
+
 def signed(convert, keys: NodeKeys | None, kind: SignedKind):
     """A converter (record -> message) whose messages are signed as ``kind`` with the node's
     key (unsigned when insecure)."""

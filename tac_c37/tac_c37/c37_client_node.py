@@ -3,7 +3,8 @@ publishes its data as grid/pmu_batch, signed with the plant's key (the superviso
 the plant's), and grid/pmu/<id> when asked. A mapping file (tac.c37.mapping.StreamMap) ties
 the stream's ID codes and channel names to the case's PMU ids; STAT and time quality become
 the sample's stat. Malformed frames are counted and reported on /diagnostics with the reason;
-a lost connection is retried with backoff (said in the log). The protocol is tac.c37's."""
+a lost connection is retried with backoff (said in the log). The policy is
+tac.c37.app.ReadApp's, the protocol tac.c37's; this node wires them."""
 
 from __future__ import annotations
 
@@ -16,10 +17,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from tac.c37 import frames as fr
+from tac.c37.app import ReadApp, checked_map
 from tac.c37.mapping import StreamMap
 from tac.c37.stream import Decoder
 from tac.c37.tcp import Client
-from tac.errors import ConfigError
 from tac.grid import load_case
 from tac.runtime import pmu_batch, topics
 from tac.runtime.auth import KEY_PLANT, PMU_BATCH, sign_message
@@ -29,28 +30,11 @@ from tac_msgs.msg import PmuBatch, PmuSample
 from tac_ros import qos
 from tac_ros.convert import now_s
 from tac_ros.diagnostics import Diagnostics
+from tac_ros.effects import EffectRunner
 from tac_ros.messages import sample_msg
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import C37ClientParams
 from tac_ros.security import keys_for
-
-REPORT_EVERY_S = 5.0  #: a kind of malformed frame is reported at most this often (wall s)
-
-
-def checked_map(smap: StreamMap, pmus: dict, source: str) -> StreamMap:
-    """The map, its PMUs checked against the case's (id, bus, flows)."""
-    for ch in smap.pmus:
-        c = pmus.get(ch.pmu_id)
-        if c is None:
-            raise ConfigError(f"{source}: PMU {ch.pmu_id!r} is not a PMU of the case "
-                              f"({sorted(pmus)[:8]} ...)")
-        if ch.bus != c.bus:
-            raise ConfigError(f"{source}: PMU {ch.pmu_id} bus {ch.bus}, the case has {c.bus}")
-        extra = [f for f in ch.flows if f not in c.flows]
-        if extra:
-            raise ConfigError(f"{source}: PMU {ch.pmu_id} flows {extra} are not metered there "
-                              f"(it meters {c.flows})")
-    return smap
 
 
 class C37ClientNode(Node):
@@ -66,6 +50,8 @@ class C37ClientNode(Node):
             smap = StreamMap.for_pmus(pmus)
         self.map = smap
         self.dec = Decoder(smap, self.fps, soc_offset_s=p.soc_offset_s)
+        self.where = f"c37://{p.host}:{p.port}"
+        self.app = ReadApp(smap, self.dec, self.where)
         self.diag = Diagnostics(self)
         self.keys = keys_for(self, self.diag, p, KEY_PLANT, [],
                              "PMU batches go unsigned (a supervisor holding keys refuses them)")
@@ -73,13 +59,9 @@ class C37ClientNode(Node):
         self.batch_pub = self.create_publisher(PmuBatch, topics.PMU_BATCH, qos.pmu(False))
         self.pmu_pubs = {pid: self.create_publisher(PmuSample, topics.pmu(pid), qos.pmu(False))
                          for pid in smap.by_id()} if p.per_pmu_topics else {}
-        self.lock = threading.Lock()
-        self.batches = self.samples = 0
-        self.malformed: dict[str, int] = {}
-        self._reported: dict[str, float] = {}
-        self._held: dict[str, int] = {}
+        self.run = EffectRunner(self, self.diag, {})
+        self.lock = threading.Lock()  # the client's thread and the executor's share the app
         log = self.get_logger()
-        self.where = f"c37://{p.host}:{p.port}"
         self.client = Client(p.host, p.port, on_data=self._on_data, on_error=self._on_error,
                              on_config=self._on_config, on_header=self._on_header,
                              expected_fps=self.fps, say=ros_say(log),
@@ -93,24 +75,16 @@ class C37ClientNode(Node):
 
     # -- the client's thread -------------------------------------------------------------------
     def _on_config(self, cfg: fr.ConfigFrame) -> None:
-        problems, unmapped = self.dec.check_config(cfg)
-        text = (f"{self.where}: CFG-2 of ID code {cfg.idcode}, {len(cfg.stations)} PMUs at "
-                f"{cfg.fps:g} fps")
-        self.get_logger().info(text)
-        if unmapped:
-            msg = f"{self.where}: ID codes not in the mapping, skipped: {unmapped[:8]}"
-            self.get_logger().warning(msg)
-            self.diag.publish(DiagnosticStatus.WARN, msg, {"unmapped": len(unmapped)})
-        if problems:
-            msg = f"{self.where}: the stream lacks mapped channels: {'; '.join(problems[:4])}"
-            self.get_logger().error(msg)
-            self.diag.publish(DiagnosticStatus.ERROR, msg, {"problems": len(problems)})
+        with self.lock:
+            fx = self.app.on_config(cfg)
+        self.run(fx)
 
     def _on_header(self, text: str) -> None:
         self.get_logger().info(f"{self.where}: header: {text[:200]}")
 
     def _on_data(self, frame: fr.DataFrame, cfg: fr.ConfigFrame) -> None:
-        samples = self.dec.samples(frame, cfg)
+        with self.lock:
+            samples = self.app.on_data(frame, cfg)
         if not samples:
             return
         msg = pmu_batch.pack(samples, max(now_s(self), 0.0), PmuBatch())
@@ -119,30 +93,16 @@ class C37ClientNode(Node):
             pub = self.pmu_pubs.get(s.pmu_id)
             if pub is not None:
                 pub.publish(sample_msg(s))
-        with self.lock:
-            self.batches += 1
-            self.samples += len(samples)
 
     def _on_error(self, e: fr.C37Error) -> None:
-        """Counted; WARN in the log and on /diagnostics with the reason, each kind at most once
-        every REPORT_EVERY_S (the next report says how many were held)."""
-        now = time.monotonic()
         with self.lock:
-            self.malformed[e.kind] = self.malformed.get(e.kind, 0) + 1
-            if now - self._reported.get(e.kind, -1e9) < REPORT_EVERY_S:
-                self._held[e.kind] = self._held.get(e.kind, 0) + 1
-                return
-            self._reported[e.kind] = now
-            held = self._held.pop(e.kind, 0)
-        reason = f"{e.kind}: {e}" + (f" ({held} more since the last report)" if held else "")
-        self.diag.dropped_message(self.where, reason)
+            fx = self.app.on_error(e, time.monotonic())
+        self.run(fx)
 
     # -- the executor --------------------------------------------------------------------------
     def values(self) -> dict:
         with self.lock:
-            v = {"batches": self.batches, "samples": self.samples,
-                 "malformed_total": sum(self.malformed.values()),
-                 **{f"malformed.{k}": n for k, n in sorted(self.malformed.items())}}
+            v = self.app.values()
         return {**v, "connected": self.client.connected.is_set(),
                 "connects": self.client.connects, "reconnects": self.client.reconnects,
                 "frames": self.client.frames, "process_cpu_s": round(time.process_time(), 3)}
@@ -159,7 +119,6 @@ class C37ClientNode(Node):
 
 
 NODE_CLASS = C37ClientNode
-
 
 def main(args: list[str] | None = None) -> int:
     return run_node(C37ClientNode, args if args is not None else sys.argv)

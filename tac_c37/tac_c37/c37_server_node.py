@@ -1,7 +1,8 @@
 """`c37_server` node: the plant's PMU samples (grid/pmu_batch, signed by the plant) served as
 IEEE C37.118.2 over TCP: one concentrated stream (every PMU's block in one frame, as a PDC
 forwards them) on ``port`` and, with ``per_pmu_base_port``, one stream per PMU. Command frames
-are answered (data on/off, CFG-1/CFG-2, header). The protocol is tac.c37's; this node wires."""
+are answered (data on/off, CFG-1/CFG-2, header). The policy is tac.c37.app.ServeApp's, the
+protocol tac.c37's; this node wires them."""
 
 from __future__ import annotations
 
@@ -13,24 +14,24 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from tac.c37 import frames as fr
+from tac.c37.app import ServeApp
 from tac.c37.mapping import StreamMap
 from tac.c37.stream import Encoder
 from tac.c37.tcp import Server
-from tac.errors import ConfigError
 from tac.grid import load_case
-from tac.runtime import message_checks as checks
-from tac.runtime import pmu_batch, topics
-from tac.runtime.auth import DUPLICATE, KEY_PLANT, PMU_BATCH, MessageVerifier, load_trusted
-from tac.runtime.clock import stamp_s, to_ns
+from tac.runtime import topics
+from tac.runtime.auth import KEY_PLANT, PMU_BATCH, MessageVerifier
+from tac.runtime.effects import Dropped
 from tac.runtime.plant import fleet_configs
 from tac_c37 import ros_say
 from tac_msgs.msg import PmuBatch
 from tac_ros import qos
 from tac_ros.convert import now_s
 from tac_ros.diagnostics import Diagnostics
+from tac_ros.effects import EffectRunner
 from tac_ros.node import declare_params, run_node
 from tac_ros.params import C37ServerParams
-from tac_ros.security import _insecure
+from tac_ros.security import trusted_for
 
 
 class C37ServerNode(Node):
@@ -44,25 +45,15 @@ class C37ServerNode(Node):
                                       pdc_idcode=p.pdc_idcode, time_quality=p.time_quality)
         self.enc = Encoder(self.map, self.fps, wait_s=p.wait_s, soc_offset_s=p.soc_offset_s)
         self.diag = Diagnostics(self)
-        self.verifier: MessageVerifier | None = None
-        if p.trusted_keys:
-            try:
-                keys = load_trusted(p.trusted_keys, [KEY_PLANT])
-            except ConfigError as exc:
-                raise ConfigError(f"node {self.get_fully_qualified_name()}: trusted_keys: "
-                                  f"{exc}") from None
-            self.verifier = MessageVerifier(PMU_BATCH, keys, p.auth_window_s)
-        elif p.insecure:
-            _insecure(self, self.diag, "PMU batches are served unchecked")
-        else:
-            raise ConfigError(f"node {self.get_fully_qualified_name()}: no trusted_keys given: "
-                              f"a batch must carry the plant's signature (-p trusted_keys:=DIR, "
-                              f"the graph's key folder), or -p insecure:=true")
+        keys = trusted_for(self, self.diag, p, [KEY_PLANT], "PMU batches are served unchecked")
+        self.app = ServeApp(self.pmus, self.enc, None if keys is None else
+                            MessageVerifier(PMU_BATCH, keys, p.auth_window_s))
+        self.run = EffectRunner(self, self.diag, {})
         log = self.get_logger()
         say = ros_say(log)
 
-        def on_error(peer: str, e: fr.C37Error) -> None:
-            self.diag.dropped_message(f"c37 {peer}", f"{e.kind}: {e}")
+        def on_error(peer: str, e: fr.C37Error) -> None:  # (a server thread: said at once)
+            self.run([Dropped(f"c37 {peer}", f"{e.kind}: {e}")])
 
         header = self.enc.header()
         self.server = Server(self.enc.cfg, fr.decode(header), host=p.host, port=p.port,
@@ -75,7 +66,6 @@ class C37ServerNode(Node):
                     cfg, fr.decode(self.enc.header(pmu_id=c.pmu_id)), host=p.host,
                     port=p.per_pmu_base_port + i, say=say, on_error=on_error,
                     name=f"c37 {c.pmu_id}")
-        self.batches = self.samples = self.frames = 0
         self.create_subscription(PmuBatch, topics.PMU_BATCH, self._on_batch, qos.pmu(False))
         self.create_timer(p.diagnostics_period_s, self._diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -83,50 +73,31 @@ class C37ServerNode(Node):
                  f"ID code {p.pdc_idcode} on {self.server.host}:{self.server.port}"
                  + (f", per-PMU ports {p.per_pmu_base_port}..{p.per_pmu_base_port + len(pmus) - 1}"
                     if p.per_pmu_base_port else ""))
-        self._t_cpu = time.process_time()
 
     @property
     def port(self) -> int:
         return self.server.port
 
     def _on_batch(self, msg: PmuBatch) -> None:
-        now = now_s(self)
-        why = checks.pmu_batch(msg, now)
-        if why is not None:
-            self.diag.dropped_message(topics.PMU_BATCH, why)
-            return
-        if self.verifier is not None:
-            why = self.verifier.check(KEY_PLANT, msg, to_ns(now))
-            if why == DUPLICATE:
-                return
-            if why is not None:
-                self.diag.refused(topics.PMU_BATCH, why)
-                return
-        self.batches += 1
-        taken = []
-        for _, s, why in pmu_batch.unpack(msg, self.pmus):
-            if s is None:
-                self.diag.dropped_message(topics.PMU_BATCH, why)
-            else:
-                taken.append(s)
-        self.samples += len(taken)
-        for data in self.enc.concentrate(taken, stamp_s(msg.header.stamp)):
-            self.frames += 1
+        served, fx = self.app.on_batch(msg, now_s(self))
+        self.run(fx)
+        for data in served.concentrated:
             self.server.send(data)
-        for s in taken:
-            srv = self.pmu_servers.get(s.pmu_id)
+        for pmu_id, s in served.per_pmu:
+            srv = self.pmu_servers.get(pmu_id)
             if srv is not None and srv.streaming:
-                data = self.enc.single(s)
+                data = self.app.single(s)
                 if data is not None:
                     srv.send(data)
 
     def values(self) -> dict:
-        cpu = time.process_time()
-        return {"batches": self.batches, "samples": self.samples, "frames_sent": self.frames,
+        a = self.app
+        return {"batches": a.batches, "samples": a.samples, "frames_sent": a.frames,
                 "clients": self.server.clients, "streaming": self.server.streaming,
                 "per_pmu_clients": sum(s.clients for s in self.pmu_servers.values()),
                 "late": self.enc.late, "absent_blocks": self.enc.absent,
-                "dropped_total": self.diag.dropped, "process_cpu_s": round(cpu, 3)}
+                "dropped_total": self.diag.dropped,
+                "process_cpu_s": round(time.process_time(), 3)}
 
     def _diagnostics(self) -> None:
         self.diag.publish(DiagnosticStatus.OK, f"serving C37.118.2 on port {self.port}",
