@@ -27,9 +27,9 @@ def _decide(h, nodes, timeout=90.0):
 def test_the_graph_through_c37_decides_as_over_ros_alone(repo, tac_graph):
     from tac_c37.c37_client_node import C37ClientNode
     from tac_c37.c37_server_node import C37ServerNode
-    from tac_grid_sim.grid_sim_node import GridSimNode
 
     from tac.runtime import topics
+    from tac_grid_sim.grid_sim_node import GridSimNode
     from tac_tools.graph import load_graph
     from tac_tools.inprocess import build_nodes
     from tac_tools.testing import RosHarness
