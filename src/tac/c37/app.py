@@ -68,12 +68,8 @@ class ServeApp:
         if refused is not None:
             return out, refused
         self.batches += 1
-        taken, fx = [], []
-        for _, s, why in pmu_batch.unpack(msg, self.pmus):
-            if s is None:
-                fx.append(Dropped(topics.PMU_BATCH, why))
-            else:
-                taken.append(s)
+        taken, why_not = pmu_batch.split(msg, self.pmus)
+        fx = [Dropped(topics.PMU_BATCH, why) for why in why_not]
         self.samples += len(taken)
         out.concentrated = list(self.enc.concentrate(taken, stamp_s(msg.header.stamp)))
         self.frames += len(out.concentrated)

@@ -53,13 +53,8 @@ class SupervisorApp:
             why = clock_mismatch(stamp_s(msg.header.stamp), now)
             if why is not None:
                 return [], [ClockMismatch(topics.PMU_BATCH, why)]
-        taken, out = [], []
-        for _, s, why in pmu_batch.unpack(msg, self.pmus):
-            if s is None:
-                out.append(Dropped(topics.PMU_BATCH, why))
-            else:
-                taken.append(s)
-        return taken, out
+        taken, why_not = pmu_batch.split(msg, self.pmus)
+        return taken, [Dropped(topics.PMU_BATCH, why) for why in why_not]
 
     def sample_of(self, pmu: PmuConfig, msg, now: float | None = None
                   ) -> tuple[CoreSample | None, list]:

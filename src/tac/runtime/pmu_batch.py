@@ -95,3 +95,14 @@ def count_by_pmu(msg, counts: dict[str, int]) -> None:
 
 
 __all__ = ["Stamp", "count_by_pmu", "pack", "stamp_parts", "unpack"]
+
+
+def split(msg, pmus: Mapping) -> tuple[list[CoreSample], list[str]]:
+    """The batch's good samples, and why each bad entry is not one (:func:`unpack`)."""
+    taken, why_not = [], []
+    for _, s, why in unpack(msg, pmus):
+        if s is None:
+            why_not.append(why)
+        else:
+            taken.append(s)
+    return taken, why_not
