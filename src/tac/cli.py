@@ -23,7 +23,7 @@ from tac.errors import TacError
 COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "bag": ("record, play and reindex bags", ("tac_tools.bag_cli",)),
     "bench": ("benchmarks that print figures", (
-        "tac.coordinate.commands", "tac.data.commands", "tac.repair.commands",
+        "tac.c37.bench", "tac.coordinate.commands", "tac.data.commands", "tac.repair.commands",
         "tac.runtime.commands", "tac_tools.bench_graph", "tac_tools.bench_startup",
         "tac_tools.view.bench")),
     "data": ("make and inspect data sets (Algorithm 1)", ("tac.data.commands",)),
