@@ -55,6 +55,7 @@ def _frame(names, values, t: float):
 
 def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> dict:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.executors import SingleThreadedExecutor
 
     from tac.grid import load_case
@@ -101,6 +102,19 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
             got[m.dc_id] = (m.decision_id, time.perf_counter())
         for d in model.dc_ids:
             node.create_subscription(DcStatus, topics.dc_status(d), on_status, qos.RELIABLE)
+        # the coordinator must have heard every agent before the first event (else that event's
+        # DCs are left out, and their commands wait for a resend): its per-DC /diagnostics
+        heard_by_coordinator: set[str] = set()
+
+        def on_diagnostics(m):
+            for st in m.status:
+                if st.name.startswith("/coordinator: ") and st.hardware_id in model.dc_ids:
+                    if st.level == DiagnosticStatus.OK:
+                        heard_by_coordinator.add(st.hardware_id)
+                    else:
+                        heard_by_coordinator.discard(st.hardware_id)
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                 qos.RELIABLE)
 
         def spin_until(pred, tmo):
             end = time.monotonic() + tmo
@@ -108,11 +122,13 @@ def bench(case_name: str, events: int, timeout: float, model_path: str = "") -> 
                 ex.spin_once(timeout_sec=0.001)
             return pred()
         ready = spin_until(lambda: len(got) == len(model.dc_ids)
+                           and heard_by_coordinator >= set(model.dc_ids)
                            and frames.get_subscription_count() > 0
                            and evpub.get_subscription_count() > 0, timeout)
         if not ready or not all(group.alive()):
-            raise ArtifactError("bench graph: coordinator/agents did not come up "
-                                f"(alive={group.alive()})")
+            raise ArtifactError("bench graph: coordinator/agents did not come up (alive="
+                                f"{group.alive()}, DCs the coordinator has heard: "
+                                f"{sorted(heard_by_coordinator)})")
         last_stamp = 0.0
         for k in range(events):
             y0 = y0s[k % len(y0s)]
