@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from tac.config import read_yaml
 from tac.errors import ConfigError
@@ -101,14 +101,29 @@ class CoordinatorParams(VerifyingNodeParams):
     case: str = Field("kundur", description="case name or path; must match the model's case hash")
     model: str = Field("", description="trained surrogate folder; empty = models/<case>/default")
     steady_state_window_s: float = Field(1.0, gt=0, description="pre-fault p_tl averaging window")
-    y0_capture: Literal["measured+extend+fill", "frames", "measured", "measured+extend",
-                        "measured+extend+fill+deskew"] = Field(
-        "measured+extend+fill", description="how y0 is formed from the frames "
-        "(tac.runtime.capture.capture_for; reports/impairments: `tac validate impairments`): "
-        "measured = each channel from its measured values only, +extend = a generator with "
-        "none in y02's span waits for its next measured reports, +fill = a channel with no "
-        "value at all takes the model's training mean (the decision says so), frames = every "
-        "value, repaired ones included")
+    y0_capture: str = Field(
+        "measured+stuck+proxy+extend+fill+deskew", description="how y0 is formed from the "
+        "frames (tac.runtime.capture.capture_for; reports/impairments: `tac validate "
+        "impairments`): frames = every value, repaired ones included; or measured = each "
+        "channel from its measured values only, then any of +stuck = a frequency repeating "
+        "one value through the fault is no measurement, +proxy = a frequency with no measured "
+        "report in y02's span is read at the nearest other PMU bus, +extend = a generator "
+        "with none in the span waits for its next measured reports, +fill = a channel with no "
+        "value at all takes the model's training mean, +deskew = each frequency read at its "
+        "PMU clock's offset (found from the voltage jumps at the fault); a decision on y0 not "
+        "wholly measured says so")
+
+    @field_validator("y0_capture")
+    @classmethod
+    def _capture(cls, v: str) -> str:
+        from tac.runtime.capture import capture_steps
+
+        try:
+            capture_steps(v)
+        except ConfigError as e:
+            raise ValueError(str(e)) from None
+        return v
+
     heartbeat_timeout_s: float = Field(1.0, gt=0, description="agent silent -> left out")
     search: str = Field("auto", description="auto | exhaustive | sequential | local")
     compute_latency: str = Field("0.0", description="injected compute latency (sim s), Latency YAML",

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from dataclasses import dataclass
@@ -87,7 +88,8 @@ def pmu_impairments(name: str, case, seed: int) -> dict:
 
 
 def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon: float, seed: int,
-              lockstep_timeout: float, timeout: float, victim: str = "") -> dict:
+              lockstep_timeout: float, timeout: float, victim: str = "",
+              domain_id: int | None = None) -> dict:
     """One closed-loop run in one process, lockstep; what the campaign tabulates."""
     from tac_tools.testing import RosHarness, build_graph, rebuild_node
 
@@ -107,7 +109,7 @@ def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon:
     }
     wall0 = time.monotonic()
     out = {"oc": oc, "bus": bus, "scenario": sc.name, "victim": victim}
-    with RosHarness(events=True) as h:
+    with RosHarness(events=True, domain_id=domain_id) as h:
         nodes = build_graph(h, graph, extra=extra)
         plant = nodes["/grid_sim"]
         role = {"supervisor": "/supervisor", "coordinator": "/coordinator"}.get(
@@ -154,17 +156,31 @@ def run_event(graph: Path, spec, case, oc: str, bus: int, sc: Scenario, horizon:
 
 def no_dc(case, oc: str, bus: int, horizon: float, engine: str) -> float:
     """S with every DC off, on the plant's engine and stepping path."""
+    return _scheme(case, oc, bus, horizon, engine, np.zeros(len(case.dc_ids)), case.spec.t_clear)
+
+
+def fixed_pre(case, oc: str, bus: int, horizon: float, engine: str) -> float:
+    """S with the case's fixed set switched on before the fault (from t = 0) and never
+    changed, on the plant's engine and stepping path: what a utility runs without TAC."""
+    fixed = np.array([float(d in case.spec.fixed_set) for d in case.dc_ids])
+    return _scheme(case, oc, bus, horizon, engine, fixed, 0.0)
+
+
+def _scheme(case, oc, bus, horizon, engine, q, t_switch) -> float:
     from tac.grid import Fault, make_engine
     from tac.runtime.plant import simulate_scheme
 
     eng = make_engine(engine, case, oc)
     f = Fault(bus, case.spec.t_fault, case.spec.t_clear)
-    return float(simulate_scheme(case, eng, f, np.zeros(len(case.dc_ids)), case.spec.t_clear,
-                                 horizon)["S"])
+    return float(simulate_scheme(case, eng, f, q, t_switch, horizon)["S"])
 
 
-def summarise(rows: list[dict], ref: dict, nodc: dict) -> list[dict]:
-    """Per scenario: same-decision share, TA vs unimpaired / no DC, exclusion time, losses."""
+FIXED_SLACK = 0.02  #: issue 27: DIC never worse than the fixed set on before the fault by more
+
+
+def summarise(rows: list[dict], ref: dict, nodc: dict, fixed: dict | None = None) -> list[dict]:
+    """Per scenario: same-decision share, TA vs unimpaired / no DC / the fixed set switched on
+    before the fault, exclusion time, losses."""
     out = []
     for name in dict.fromkeys(r["scenario"] for r in rows):
         rs = [r for r in rows if r["scenario"] == name]
@@ -180,12 +196,21 @@ def summarise(rows: list[dict], ref: dict, nodc: dict) -> list[dict]:
             "ta_vs_unimpaired_max": float(np.max(vs_ref)),
             "reduction_vs_nodc_mean": float(100 * (1 - np.mean(vs_nodc))),
             "worse_than_nodc": int(sum(v > 1 + 1e-9 for v in vs_nodc)),
+            **_vs_fixed(rs, key, fixed),
             "exclude_s_max": float(max(excl)) if excl else None,
             "exclude_s_mean": float(np.mean(excl)) if excl else None,
             "messages_lost": int(sum(r["samples_sent"] - r["samples_received"] for r in rs)),
             "lockstep_dropped_runs": sum(bool(r["lockstep_dropped"]) for r in rs),
             "wall_s": float(sum(r["wall_s"] for r in rs))})
     return out
+
+
+def _vs_fixed(rs, key, fixed) -> dict:
+    if not fixed or any(k not in fixed for k in key):
+        return {"ta_vs_fixed_mean": None, "ta_vs_fixed_max": None, "worse_than_fixed": None}
+    v = [r["S"] / fixed[k] for r, k in zip(rs, key, strict=True)]
+    return {"ta_vs_fixed_mean": float(np.mean(v)), "ta_vs_fixed_max": float(np.max(v)),
+            "worse_than_fixed": int(sum(x > 1 + FIXED_SLACK for x in v))}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -212,54 +237,122 @@ def run(args: argparse.Namespace) -> int:
         rows = saved["rows"]
         nodc = {tuple(k.split(":")[:1]) + (int(k.split(":")[1]),): v
                 for k, v in saved["no_dc"].items()}
+        fixed = {tuple(k.split(":")[:1]) + (int(k.split(":")[1]),): v
+                 for k, v in saved.get("fixed_pre", {}).items()}
         ref = {(r["oc"], r["bus"]): r for r in rows if r["scenario"] == "unimpaired"}
         wall0 -= saved.get("wall_s", 0.0)
     else:
         with plant_cache():  # one ANDES load per OC, not one per run
-            rows, ref, nodc = _runs(root / cfg.graph, spec, case, cfg, events, scenarios)
-    table = summarise(rows, ref, nodc)
+            rows, ref, nodc, fixed = _runs(root / cfg.graph, spec, case, cfg, events,
+                                           scenarios, getattr(args, "workers", 1),
+                                           getattr(args, "scheduler", None))
+    table = summarise(rows, ref, nodc, fixed)
     (out / "runs.json").write_text(json.dumps({
         "config": cfg.model_dump(), "rows": rows, "wall_s": time.monotonic() - wall0,
-        "no_dc": {f"{o}:{b}": v for (o, b), v in nodc.items()}}, indent=1))
+        "no_dc": {f"{o}:{b}": v for (o, b), v in nodc.items()},
+        "fixed_pre": {f"{o}:{b}": v for (o, b), v in fixed.items()}}, indent=1))
     _plot(out / "faults_ta.png", table, case.case_id)
     _write(out / "README.md", cfg, cfg_path, case, events, table, time.monotonic() - wall0,
            args)
     worst = max(t["ta_vs_unimpaired_max"] for t in table)
     worse = sum(t["worse_than_nodc"] for t in table)
     same = min(t["same_decision"] for t in table)
+    wf = sum(t["worse_than_fixed"] or 0 for t in table)
     print(f"wrote {out / 'README.md'}")
     print(f"faults runs={len(rows)} events={len(events)} min_same_decision={same:.3f} "
-          f"worst_ta_vs_unimpaired={worst:.4f} worse_than_nodc={worse}")
+          f"worst_ta_vs_unimpaired={worst:.4f} worse_than_nodc={worse} "
+          f"worse_than_fixed={wf}")
     return 0
 
 
-def _runs(graph: Path, spec, case, cfg: FaultCampaign, events, scenarios):
+def event_runs(graph: Path, spec, case, cfg: FaultCampaign, oc: str, bus: int, scenarios,
+               domain_id: int | None = None, log=None) -> tuple[list[dict], float, float]:
+    """One event under every scenario, in order (an agent's kill picks the DC the unimpaired
+    run switched on first): its rows, S with no DC and with the fixed set on before the fault."""
     from tac_tools.demo import plant_engine
 
+    nodc = no_dc(case, oc, bus, cfg.horizon_s, plant_engine(spec))
+    fixed = fixed_pre(case, oc, bus, cfg.horizon_s, plant_engine(spec))
+    rows, ref = [], None
+    for sc in scenarios:
+        victim = ""
+        if sc.node == "agent":  # the DC the unimpaired run switched on first
+            on = [dc for _, dc, q in ref["q_log"] if q == 1.0] if ref else []
+            victim = on[0] if on else case.dc_ids[0]
+        r = run_event(graph, spec, case, oc, bus, sc, cfg.horizon_s, cfg.seed + bus,
+                      cfg.lockstep_timeout_s, cfg.timeout_s, victim, domain_id)
+        if sc.name == "unimpaired":
+            ref = r
+        rows.append(r)
+        if log:
+            log(f"{oc} bus {bus} {sc.name}: S={r['S']:.5g} (no DC {nodc:.5g}, fixed "
+                f"{fixed:.5g}) q={r['q']} excluded={r['excluded']} "
+                f"lost={r['samples_sent'] - r['samples_received']} {r['wall_s']:.1f}s")
+    return rows, nodc, fixed
+
+
+def _worker_event(graph: str, cfg_dump: dict, oc: str, bus: int, names: list[str]):
+    """A Dask task: one event's runs in a worker process, on a DDS domain of the worker's own
+    (two graphs on one domain would hear each other's topics)."""
+    from dask.distributed import get_worker
+
+    from tac.grid import load_case
+    from tac.grid.batch.run import plant_cache
+    from tac_tools.graph import load_graph
+
+    cfg = FaultCampaign.model_validate(cfg_dump)
+    case = load_case(cfg.case)
+    try:
+        name = get_worker().name
+        idx = int(name) if str(name).isdigit() else abs(hash(name)) % 50
+    except ValueError:
+        idx = 0
+    base = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+    with plant_cache():
+        return event_runs(Path(graph), load_graph(Path(graph)), case, cfg, oc, bus,
+                          [SCENARIOS[n] for n in names], domain_id=(base + 1 + idx) % 200)
+
+
+def _runs(graph: Path, spec, case, cfg: FaultCampaign, events, scenarios, workers: int = 1,
+          scheduler: str | None = None):
     rows: list[dict] = []
-    ref: dict = {}
     nodc: dict = {}
+    fixed: dict = {}
     n_runs, wall0 = len(events) * len(scenarios), time.monotonic()
     k = 0
-    for oc, bus in events:
-        nodc[(oc, bus)] = no_dc(case, oc, bus, cfg.horizon_s, plant_engine(spec))
-        for sc in scenarios:
-            k += 1
-            victim = ""
-            if sc.node == "agent":  # the DC the unimpaired run switched on first
-                on = [dc for _, dc, q in ref[(oc, bus)]["q_log"] if q == 1.0]
-                victim = on[0] if on else case.dc_ids[0]
-            r = run_event(graph, spec, case, oc, bus, sc, cfg.horizon_s, cfg.seed + bus,
-                          cfg.lockstep_timeout_s, cfg.timeout_s, victim)
-            if sc.name == "unimpaired":
-                ref[(oc, bus)] = r
-            rows.append(r)
-            el = time.monotonic() - wall0
-            print(f"[{k}/{n_runs} {el:.0f}s, ~{el / k * (n_runs - k):.0f}s left] {oc} bus {bus} "
-                  f"{sc.name}: S={r['S']:.5g} (no DC {nodc[(oc, bus)]:.5g}) q={r['q']} "
-                  f"excluded={r['excluded']} lost={r['samples_sent'] - r['samples_received']}"
-                  f" {r['wall_s']:.1f}s", flush=True)
-    return rows, ref, nodc
+
+    def log(msg: str) -> None:
+        nonlocal k
+        k += 1
+        el = time.monotonic() - wall0
+        print(f"[{k}/{n_runs} {el:.0f}s, ~{el / k * (n_runs - k):.0f}s left] {msg}", flush=True)
+
+    if workers <= 1 and not scheduler:
+        for oc, bus in events:
+            rs, nodc[(oc, bus)], fixed[(oc, bus)] = event_runs(graph, spec, case, cfg, oc, bus,
+                                                               scenarios, log=log)
+            rows += rs
+    else:  # one task per event on Dask workers (tac.data.generate's client)
+        from dask.distributed import as_completed
+
+        from tac.data.generate import dask_client
+
+        names = [sc.name for sc in scenarios]
+        with dask_client(workers, 1, scheduler) as client:
+            futs = {client.submit(_worker_event, str(graph), cfg.model_dump(), oc, bus, names,
+                                  pure=False): (oc, bus) for oc, bus in events}
+            got = {}
+            for fut in as_completed(futs):
+                ev = futs[fut]
+                got[ev] = fut.result()
+                for r in got[ev][0]:
+                    log(f"{ev[0]} bus {ev[1]} {r['scenario']}: S={r['S']:.5g} q={r['q']} "
+                        f"{r['wall_s']:.1f}s")
+        for ev in events:  # the campaign's order, whatever order the workers finished in
+            rs, nodc[ev], fixed[ev] = got[ev]
+            rows += rs
+    return rows, {(r["oc"], r["bus"]): r for r in rows if r["scenario"] == "unimpaired"}, \
+        nodc, fixed
 
 
 def _plot(path: Path, table: list[dict], case_id: str) -> None:
@@ -296,20 +389,26 @@ def _write(path: Path, cfg, cfg_path: Path, case, events, table, wall: float, ar
              "parameters with no state. TA ratios are per event, then averaged. With an agent "
              "killed the decision differs by construction (its DC is forced off).", "",
              "| scenario | events | same decision | no decision | TA / unimpaired (mean, max) |"
-             " TA reduction vs no DC (mean) | worse than no DC | time to exclude (s, max) |"
-             " samples lost | lockstep dropped a peer |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             " TA reduction vs no DC (mean) | worse than no DC | TA / fixed set on before the "
+             f"fault (mean, max) | > {100 * FIXED_SLACK:.0f} % worse than fixed |"
+             " time to exclude (s, max) | samples lost | lockstep dropped a peer |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for t in table:
         ex = f"{t['exclude_s_max']:.3f}" if t["exclude_s_max"] is not None else "-"
+        fx = (f"{t['ta_vs_fixed_mean']:.4f}, {t['ta_vs_fixed_max']:.4f} | "
+              f"{t['worse_than_fixed']}" if t.get("ta_vs_fixed_mean") is not None else "- | -")
         lines.append(
             f"| {t['scenario']} | {t['events']} | {100 * t['same_decision']:.0f} % | "
             f"{t['no_decision']} | {t['ta_vs_unimpaired_mean']:.4f}, "
             f"{t['ta_vs_unimpaired_max']:.4f} | {t['reduction_vs_nodc_mean']:.1f} % | "
-            f"{t['worse_than_nodc']} | {ex} | {t['messages_lost']} | "
+            f"{t['worse_than_nodc']} | {fx} | {ex} | {t['messages_lost']} | "
             f"{t['lockstep_dropped_runs']} |")
     lines += ["", "Scenarios:", ""]
     lines += [f"- `{s}`: {SCENARIOS[s].what}" for s in cfg.scenarios]
-    lines += ["", "Samples lost: PMU samples the plant published that the supervisor did not "
+    lines += ["", "Fixed set: the case's fixed DCs ("
+              f"{', '.join(case.spec.fixed_set)}) switched on from t = 0 and never changed, "
+              "simulated on the plant's engine and stepping path like no DC.", "",
+              "Samples lost: PMU samples the plant published that the supervisor did not "
               "receive (the impairments' own losses happen before publishing; with the "
               "supervisor restarted, the samples sent while it was down). "
               "Time to exclude: sim time from the kill to the coordinator leaving the DC out "
@@ -324,5 +423,10 @@ def register(cli) -> None:
     p.add_argument("--config", default="config/experiments/faults_wecc179.yaml")
     p.add_argument("--events", type=int, default=0, help="only the first N events (0: all)")
     p.add_argument("--out", help="report folder (default reports/faults/<case>)")
+    p.add_argument("--workers", type=int, default=1, help="events run side by side on a local "
+                   "Dask cluster of this many worker processes, each graph on a DDS domain of "
+                   "its own (default 1: in this process)")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the "
+                   "events on instead (tac data generate --scheduler's)")
     p.add_argument("--report-only", action="store_true", help="rewrite the report and plot "
                    "from the folder's runs.json (no runs)")

@@ -66,8 +66,7 @@ class CoordinatorNode(Node):
                         "commands and decisions go unsigned (agents holding keys refuse them); "
                         "statuses, events and frames are taken unchecked")
         self.app = CoordinatorApp(
-            coord, capture_for(model, case.reference_bus, case.spec.f_nominal, p.y0_capture,
-                               p.steady_state_window_s),
+            coord, capture_for(model, case, p.y0_capture, p.steady_state_window_s),
             DcRoster(model.dc_ids, p.heartbeat_timeout_s), set(case.network["buses"]),
             signer=keys.signer if keys is not None else None,
             compute_latency=latency(p.compute_latency, "compute_latency"),

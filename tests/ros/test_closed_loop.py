@@ -131,7 +131,7 @@ def test_bag_replay_into_a_lone_coordinator_reproduces_the_decision(repo, tmp_pa
             inputs.append(("frame", to_seconds(f.header.stamp),
                            dict(zip(names, f.values, strict=True)),
                            dict(zip(names, f.quality, strict=True))))
-    y0 = first_y0(capture_for(model, case.reference_bus, case.spec.f_nominal), inputs)
+    y0 = first_y0(capture_for(model, case), inputs)
     assert y0 is not None, "the bag's frames give no y0 offline"
     d = Coordinator(model, threads=1).decide(y0.y0, [True] * len(model.dc_ids))
     assert [float(v) for v in d.q] == list(original.q)

@@ -23,7 +23,8 @@ def test_short_fault_campaign_on_kundur(tmp_path, capsys, monkeypatch):
     assert run(args) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.fullmatch(r"faults runs=3 events=1 min_same_decision=[0-9.]+ "
-                        r"worst_ta_vs_unimpaired=[0-9.]+ worse_than_nodc=\d+", last), last
+                        r"worst_ta_vs_unimpaired=[0-9.]+ worse_than_nodc=\d+ worse_than_fixed=\d+",
+                        last), last
     rows = {r["scenario"]: r for r in json.loads((out / "runs.json").read_text())["rows"]}
     ref, killed = rows["unimpaired"], rows["agent_killed"]
     assert ref["q"] is not None and ref["samples_sent"] == ref["samples_received"]
@@ -32,6 +33,8 @@ def test_short_fault_campaign_on_kundur(tmp_path, capsys, monkeypatch):
     assert killed["victim"] not in [dc for _, dc, q in killed["q_log"] if q == 1.0]
     text = (out / "README.md").read_text()
     assert "| agent_killed | 1 |" in text and (out / "faults_ta.png").stat().st_size > 0
+    saved = json.loads((out / "runs.json").read_text())
+    assert saved["fixed_pre"]["OC2:8"] > 0 and "TA / fixed set on before the fault" in text
     assert str(tmp_path) not in text.replace(str(cfg), "")
     (out / "README.md").unlink()  # the report again from runs.json, no runs
     assert run(argparse.Namespace(**{**vars(args), "report_only": True})) == 0

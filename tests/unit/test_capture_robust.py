@@ -14,17 +14,25 @@ OK, REP = int(Quality.OK), int(Quality.REPAIRED_MINIMAL_ERROR)
 CH = ["p[6-7]", "f[10]", "f[12]", "f[14]"]
 
 
+def _feed(cap, frame):
+    """Frames at 60 fps from ``frame(k, t) -> (values, quality)``, the fault at 2.0 s (heard
+    with report 121), cleared at 2.05 s (with report 124); the y0 captured."""
+    got = None
+    for k in range(0, 160):
+        t = k / 60
+        if k == 121:
+            cap.fault_applied(2.0)
+        if k == 124:
+            cap.fault_cleared(2.05)
+        got = got or cap.add_frame(t, *frame(k, t))
+    return got
+
+
 def _run(cap, repaired_at=(), dead=(), f_rep=61.0):
     """Frames at 60 fps: steady before the fault at 2.0 s; after clearing (2.05 s) f[10] = 60.1,
     f[12] = 59.9, f[14] (reference) = 60.0. ``repaired_at``: (channel, frame time) pairs that
     the supervisor repaired with ``f_rep`` (a stale estimate); ``dead``: channels never there."""
-    got = None
-    for k in range(0, 160):
-        t = k / 60
-        if k == 120:
-            cap.fault_applied(2.0)
-        if k == 123:
-            cap.fault_cleared(2.05)
+    def frame(k, t):
         post = t > 2.05
         vals = {"p[6-7]": 100.0, "f[10]": 60.1 if post else 60.0,
                 "f[12]": 59.9 if post else 60.0, "f[14]": 60.0}
@@ -34,9 +42,9 @@ def _run(cap, repaired_at=(), dead=(), f_rep=61.0):
                 vals[c], qual[c] = f_rep, REP
         for c in dead:
             vals[c], qual[c] = float("nan"), int(Quality.MISSING)
-        r = cap.add_frame(t, vals, qual)
-        got = got or r
-    return got
+        return vals, qual
+
+    return _feed(cap, frame)
 
 
 def _span_times():
@@ -151,34 +159,143 @@ def _f_true(t, slope):
     return 60.0 + slope * (t - 2.05)
 
 
-def test_deskew_reads_a_skewed_clock_at_its_offset_found_from_the_fault_inception():
-    slopes = {"f[10]": 1.0, "f[12]": -0.5, "f[14]": 0.2}
+def _vm_true(t):
+    """A bus voltage: it jumps down at the fault's inception (2.0 s) and back at its clearing
+    (2.05 s), at every bus in the same instant."""
+    if t <= 2.0 + 1e-9:
+        return 1.0
+    if t <= 2.05 + 1e-9:
+        return 0.7
+    return 0.98 - 0.01 * (t - 2.05)
+
+
+VM = ["vm[10]", "vm[12]", "vm[14]"]
+
+
+def _run_skewed(cap, skew, slopes, delay=None, drop=()):
+    """Frames at 60 fps with each PMU's clock off by ``skew`` s; ``delay``: a frequency that
+    answers the fault late (a far bus), with its voltage on time; ``drop``: (channel, report)
+    pairs lost (quality MISSING)."""
+    def frame(k, t):
+        vals = {"p[6-7]": 100.0}
+        for c, sl in slopes.items():
+            vals[c] = _f_true(t - skew[c] - (delay or {}).get(c, 0.0), sl)
+            vals["vm" + c[1:]] = _vm_true(t - skew[c])
+        qual = dict.fromkeys([*CH, *VM], OK)
+        for c, kk in drop:
+            if kk == k:
+                vals[c], qual[c] = float("nan"), int(Quality.MISSING)
+        return vals, qual
+
+    return _feed(cap, frame)
+
+
+SLOPES = {"f[10]": 1.0, "f[12]": -0.5, "f[14]": 0.2}
+NO_SKEW = dict.fromkeys(SLOPES, 0.0)
+
+
+def test_deskew_reads_a_skewed_clock_at_its_offset_found_from_the_voltage_jumps():
     skew = {"f[10]": 0.05, "f[12]": -0.1, "f[14]": 0.0}  # +3 and -6 reports at 60 fps
-
-    def run(cap, skewed):
-        got = None
-        for k in range(0, 160):
-            t = k / 60
-            if k == 121:
-                cap.fault_applied(2.0)
-            if k == 124:
-                cap.fault_cleared(2.05)
-            vals = {"p[6-7]": 100.0}
-            for c, sl in slopes.items():
-                vals[c] = _f_true(t - (skew[c] if skewed else 0.0), sl)
-            got = got or cap.add_frame(t, vals, dict.fromkeys(CH, OK))
-        return got
-
-    clean = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), False)
-    plain = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True), True)
+    clean = _run_skewed(FeatureCapture(["6-7"], [10, 12], 14, measured=True), NO_SKEW, SLOPES)
+    plain = _run_skewed(FeatureCapture(["6-7"], [10, 12], 14, measured=True), skew, SLOPES)
     cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
-    fixed = run(cap, True)
+    fixed = _run_skewed(cap, skew, SLOPES)
     assert list(cap.skews) == [3, -6, 0]
     assert fixed.y0 == pytest.approx(clean.y0, abs=1e-12)
     assert np.abs(plain.y0[1:] - clean.y0[1:]).max() > 0.02
     assert fixed.frame_time >= clean.frame_time  # the late clock's span was waited for
     unskewed = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
-    assert np.array_equal(run(unskewed, False).y0, clean.y0) and list(unskewed.skews) == [0, 0, 0]
+    got = _run_skewed(unskewed, NO_SKEW, SLOPES)
+    assert np.array_equal(got.y0, clean.y0) and list(unskewed.skews) == [0, 0, 0]
+
+
+def test_deskew_takes_no_offset_from_a_frequency_that_answers_the_fault_late():
+    """A far bus's frequency steps late (inertia), its voltage on time: the clock is right
+    (the capture before found a false offset from the frequency, reports/impairments)."""
+    cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
+    _run_skewed(cap, NO_SKEW, SLOPES, delay={"f[12]": 4 / 60})
+    assert list(cap.skews) == [0, 0, 0]
+
+
+def test_deskew_leaves_a_clock_whose_evidence_is_ambiguous_uncorrected():
+    """A skewed PMU whose reports at both jumps were dropped: each jump shows half at two
+    offsets, a tie, so no offset is taken (a wrong one would move y02 further)."""
+    skew = {"f[10]": 0.05, "f[12]": 0.0, "f[14]": 0.0}
+    cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
+    _run_skewed(cap, skew, SLOPES, drop=[("vm[10]", 124), ("vm[10]", 127)])
+    assert list(cap.skews) == [0, 0, 0]
+    cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, deskew=True)
+    _run_skewed(cap, skew, SLOPES, drop=[("vm[10]", 124)])  # one jump whole: still found
+    assert list(cap.skews) == [3, 0, 0]
+
+
+def test_stuck_takes_a_pmu_that_repeats_one_value_through_the_fault_as_no_measurement():
+    def frame(k, t):
+        vals = {"p[6-7]": 100.0, "f[14]": _f_true(t, 0.2), "f[10]": _f_true(t, 1.0),
+                "f[12]": 60.0 if k >= 60 else _f_true(t, -0.5),  # stuck from 1 s
+                "f[13]": _f_true(t, -0.5) + 0.001}  # f[12]'s neighbour, alive
+        return vals, dict.fromkeys([*CH, "f[13]"], OK)
+
+    def run(cap):
+        return _feed(cap, frame)
+
+    fill = np.array([100.0, 0.3, 0.3])
+    plain = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, fill=fill))
+    cap = FeatureCapture(["6-7"], [10, 12], 14, measured=True, fill=fill, stuck=True)
+    got = run(cap)
+    assert plain.y0[2] == pytest.approx(60.0 - np.mean([_f_true(t, 0.2) for t in _span_times()]))
+    assert cap.stuck_channels == ("f[12]",)
+    assert got.y0[2] == 0.3 and "f[12]" in got.filled_channels and "f[12]" in got.partial_channels
+    prox = FeatureCapture(["6-7"], [10, 12], 14, measured=True, fill=fill, stuck=True,
+                          proxies={12: 13})
+    got = run(prox)
+    want = np.mean([_f_true(t, -0.5) + 0.001 - _f_true(t, 0.2) for t in _span_times()])
+    assert got.y0[2] == pytest.approx(want, abs=1e-12)  # read at the neighbour bus
+    assert "f[12]" in got.partial_channels and "f[12]" not in got.filled_channels
+
+
+def test_proxy_reads_a_reference_missing_from_the_span_at_its_neighbour():
+    """A loss burst over the reference's whole span: every generator's deviation needs it;
+    with ``proxy`` they are read against the nearest PMU bus at the same instants, and every
+    one is marked partial."""
+    def frame(k, t):
+        post = t > 2.05
+        ref = 60.0 + (0.3 * (t - 2.05) if post else 0.0)  # the reference swings
+        vals = {"p[6-7]": 100.0, "f[10]": ref + (0.1 if post else 0.0),
+                "f[12]": ref - (0.1 if post else 0.0), "f[14]": ref, "f[15]": ref}
+        qual = dict.fromkeys([*CH, "f[15]"], OK)
+        if 2.05 < t < 2.5:
+            vals["f[14]"], qual["f[14]"] = float("nan"), int(Quality.MISSING)
+        return vals, qual
+
+    def run(cap):
+        return _feed(cap, frame)
+
+    ext = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, extend=12,
+                             fill=np.zeros(3)))
+    got = run(FeatureCapture(["6-7"], [10, 12], 14, measured=True, extend=12,
+                             fill=np.zeros(3), proxies={14: 15}))
+    assert got.y0 == pytest.approx([100.0, 0.1, -0.1], abs=1e-9)
+    assert np.abs(ext.y0[1:] - [0.1, -0.1]).max() > 0.05  # its later reports: off
+    assert set(got.partial_channels) == {"f[10]", "f[12]"}
+
+
+def test_capture_kinds_are_checked_and_frequency_proxies_are_neighbours():
+    from tac.errors import ConfigError
+    from tac.grid import load_case
+    from tac.runtime.capture import CAPTURES, capture_steps, frequency_proxies
+
+    for k in CAPTURES:
+        capture_steps(k)
+    for bad in ("measured+bogus", "fill+measured", "extend", "measured+fill+fill", ""):
+        with pytest.raises(ConfigError, match="capture"):
+            capture_steps(bad)
+    case = load_case("wecc179")
+    prox = frequency_proxies(case)
+    pairs = {tuple(sorted(p)) for p in case.network["line_pairs"]}
+    assert prox[case.reference_bus] in {p.bus for p in case.pmus}
+    assert tuple(sorted((case.reference_bus, prox[case.reference_bus]))) in pairs
+    assert set(prox) == {p.bus for p in case.pmus}
 
 
 def test_extend_takes_a_generator_unmeasured_in_the_span_from_the_reports_after_it():

@@ -40,7 +40,7 @@ def kundur():
 def make_app(kundur, *, lockstep=False, compute="0.0", signer=None, capture=DEFAULT_CAPTURE):
     case, model, coord = kundur
     return CoordinatorApp(
-        coord, capture_for(model, case.reference_bus, case.spec.f_nominal, capture),
+        coord, capture_for(model, case, capture),
         DcRoster(model.dc_ids, 5.0), set(case.network["buses"]),  # (heard at 0.4 s)
         signer=signer or Signer.generate(), compute_latency=parse_config(Latency, float(compute), source="test"),
         switch_delay=SwitchDelay.parse("measured"), lockstep=lockstep, case_id=case.case_id)

@@ -183,7 +183,7 @@ def make_captures(case, model, variants) -> dict:
     for v in variants:
         if v not in VARIANTS:
             raise ConfigError(f"--variants: {v!r} unknown; known: {', '.join(VARIANTS)}")
-    return {v: capture_for(model, case.reference_bus, case.spec.f_nominal, v) for v in variants}
+    return {v: capture_for(model, case, v) for v in variants}
 
 
 def span_diagnosis(frames, cap, gen_ch, ref_ch) -> dict:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import bisect
 import math
 import re
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,10 +42,10 @@ SIGNAL_SLACK_S = 2.0  #: s of frames kept beyond y01's window before any fault: 
 # signal may arrive that much behind the frames stamped after it and still find its window
 MAX_KEPT_S = 60.0  #: s of frames kept at most while a fault is on (its clearing not heard)
 MAX_SKEW_S = 0.25  #: deskew: a PMU clock off by up to this much is found and corrected
-SKEW_DEADBAND = 1  #: deskew: an offset of this many reports or fewer is not corrected (on
-# unskewed WECC-179 PMUs the step shows off on some channels: reports/impairments/wecc179)
-MIN_STEP_HZ = 0.005  #: deskew: a frequency excursion at fault inception smaller than this is
-# no evidence of the PMU's clock (its offset is left at 0)
+SKEW_DEADBAND = 1  #: deskew: an offset of this many reports or fewer is not corrected
+SKEW_CONFIDENCE = 2.0  #: deskew: the best offset's evidence must be this many times the next
+# best's (an offset with a tie, e.g. a jump lost to a dropped report, is not corrected)
+MIN_STEP_PU = 2e-4  #: deskew: a voltage jump smaller than this (pu) is no evidence of a clock
 
 
 # the surrogate's feature names <-> what the online side must measure
@@ -108,21 +107,32 @@ class FeatureCapture:
                  window_s: float = 1.0, f_nominal: float = 60.0,
                  features: FeatureDef = FEATURES, measured: bool = False,
                  fill: np.ndarray | None = None, deskew: bool = False,
-                 extend: int = 0) -> None:
+                 extend: int = 0, stuck: bool = False,
+                 proxies: dict[int, int] | None = None) -> None:
         self.flow_ch = [channel_flow(t) for t in tie_lines]
         self.gen_ch = [channel_freq(b) for b in gen_buses]
         self.ref_ch = channel_freq(reference_bus)
+        #: deskew's evidence: the voltage magnitude of each frequency channel's bus (same PMU)
+        self.vm_ch = [f"vm[{b}]" for b in [*gen_buses, reference_bus]]
         self.window_s = window_s
         self.f_nominal, self.features = f_nominal, features
         self.measured, self.deskew, self.extend = measured, deskew, extend
+        self.stuck = stuck
+        #: proxy: per frequency channel ([gens..., ref]) the channel of the nearest other PMU
+        #: bus (:func:`frequency_proxies`), or None
+        prox = proxies or {}
+        self.proxy_ch = [channel_freq(prox[b]) if b in prox else None
+                         for b in [*gen_buses, reference_bus]]
+        self.stuck_channels: tuple[str, ...] = ()  #: stuck: the last capture's
         self.skews: np.ndarray | None = None  #: deskew: per frequency channel, reports
         self.fill = None if fill is None else np.asarray(fill, float)
         if self.fill is not None and self.fill.shape != (len(self.flow_ch) + len(self.gen_ch),):
             raise ConfigError(f"capture fill: {self.fill.shape[0]} values for "
                               f"{len(self.flow_ch) + len(self.gen_ch)} features")
         self._times: list[float] = []  # the frames kept, by stamp (bisect: any arrival order)
-        # (flows, [f_gen..., f_ref], measured flows, measured f): the values and which of them
-        # were measured (quality OK or late accepted; all finite ones when no quality is given)
+        # (flows, [f_gen..., f_ref], measured flows, measured f, measured vm): the values and
+        # which of them were measured (quality OK or late accepted; all finite ones when no
+        # quality is given); the buses' voltage magnitudes (NaN unless measured) for deskew
         self._rows: list[tuple[np.ndarray, ...]] = []
         self.t_fault: float | None = None
         self.t_clear: float | None = None
@@ -173,11 +183,20 @@ class FeatureCapture:
                            for c in [*self.gen_ch, self.ref_ch]])
             mfl &= np.isfinite(flows)
             mf &= np.isfinite(f)
+        vm = self._measured(values, quality, self.vm_ch) if self.deskew else None
+        pf = self._measured(values, quality, self.proxy_ch) if any(self.proxy_ch) else None
         k = bisect.bisect_right(self._times, t)
         self._times.insert(k, t)
-        self._rows.insert(k, (flows, f, mfl, mf))
+        self._rows.insert(k, (flows, f, mfl, mf, vm, pf))
         self._trim()
         return self._complete() if t >= self._ready - STAMP_TOL else None
+
+    @staticmethod
+    def _measured(values, quality, chans) -> np.ndarray:
+        """The measured values of ``chans`` (NaN where not measured, or no such channel)."""
+        return np.array([values.get(c, np.nan) if c is not None and (
+            quality is None or quality.get(c, MISSING) in MEASURED) else np.nan
+            for c in chans], float)
 
     def _trim(self) -> None:
         """Keep what a capture can still need: from the y01 window of the fault on, or (no fault
@@ -218,7 +237,8 @@ class FeatureCapture:
                 or not self._times or self._times[-1] < self._ready - STAMP_TOL):
             return None
         t_last = self._times[bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL) - 1]
-        if self.measured or self.fill is not None or self.deskew or self.extend:
+        if (self.measured or self.fill is not None or self.deskew or self.extend
+                or self.stuck or any(self.proxy_ch)):
             got = self._by_channel()
             if got is None:
                 return None
@@ -259,12 +279,22 @@ class FeatureCapture:
             if got is None:
                 return None  # a late clock's span is not all in yet
             f, mf = got
+        else:
+            f, mf = f.copy(), mf.copy()
+        stuck = self._stuck_columns(mf) if self.stuck else np.zeros(mf.shape[1], bool)
+        mf[:, stuck] = False  # a stuck PMU's values are no measurement
+        self.stuck_channels = tuple(c for c, s in zip([*self.gen_ch, self.ref_ch], stuck,
+                                                      strict=True) if s)
+        proxied = self._proxied(f, mf, stuck)
         d = f[:, :-1] - f[:, -1:]  # per report, generator minus reference
         md = mf[:, :-1] & mf[:, -1:]  # both measured
         y0, part, unmeas, filled = [], [], [], []
+        no_value = stuck[:-1] | (stuck[-1] & ~proxied[-1])  # stuck: not even repaired
         for xs, ms, chans, off in ((fl, mfl, self.flow_ch, 0),
                                    (d, md, self.gen_ch, len(self.flow_ch))):
             fin = np.isfinite(xs)
+            if off:
+                fin &= ~(no_value & ~proxied[:-1])
             # measured values where a channel has any, else every value it has (repaired)
             use = np.where(ms.any(axis=0), ms, fin) if self.measured else fin
             n = use.sum(axis=0)
@@ -281,27 +311,81 @@ class FeatureCapture:
                 if not ms[:, k].any():
                     unmeas.append(ch)
             if off and self.extend:
-                got = self._extended(y, ms, f, mf)
+                got = self._extended(y, ms, f, mf, stuck)
                 if got is None:
                     return None
             y0.append(y)
         y0 = np.concatenate(y0)
+        # a generator read through a proxy (its own, or the reference's) was not measured
+        for j, ch in enumerate(self.gen_ch):
+            if (proxied[j] or proxied[-1]) and ch not in part:
+                part.append(ch)
         return (y0, len(win), int(np.all(np.isfinite(f), axis=1).sum()), tuple(part),
                 tuple(unmeas), tuple(filled))
 
-    def _extended(self, y, md, f, mf):
+    def _span_report_times(self) -> list[float]:
+        return [float(t) for t in self.features.report_times(self.t_clear, self.f_nominal)]
+
+    def _stuck_columns(self, mf) -> np.ndarray:
+        """Frequency channels whose measured values from the fault's inception to the span's
+        end are one value, bit for bit, over four reports or more: a PMU repeating its last
+        report (a frozen data concentrator or device). A bus frequency that lives through a
+        fault never repeats itself exactly."""
+        lo = bisect.bisect_right(self._times, self.t_fault + STAMP_TOL)
+        hi = bisect.bisect_right(self._times, self.span()[1] + STAMP_TOL)
+        rows = self._rows[lo:hi]
+        out = np.zeros(mf.shape[1], bool)
+        if not rows:
+            return out
+        f = np.array([r[1] for r in rows])
+        m = np.array([r[3] for r in rows])
+        for j in range(f.shape[1]):
+            v = f[m[:, j], j]
+            out[j] = v.size >= 4 and bool(np.all(v == v[0]))
+        return out
+
+    def _proxied(self, f, mf, stuck) -> np.ndarray:
+        """A frequency channel without any measured report in the span takes its proxy's
+        measured reports at the same instants (the nearest other PMU bus: after clearing,
+        buses one line apart swing together). ``f`` / ``mf`` are updated; returns which
+        channels were."""
+        out = np.zeros(mf.shape[1], bool)
+        if not any(self.proxy_ch):
+            return out
+        times = self._span_report_times() if self.deskew else \
+            [t for t in self._times if self.span()[0] + STAMP_TOL < t <= self.span()[1]
+             + STAMP_TOL]
+        need = [j for j in range(mf.shape[1]) if self.proxy_ch[j] and not mf[:, j].any()]
+        if not need or len(times) != f.shape[0]:
+            return out
+        pf = np.full((len(times), mf.shape[1]), np.nan)
+        for i, t in enumerate(times):
+            p = bisect.bisect_left(self._times, t - STAMP_TOL)
+            if p < len(self._times) and abs(self._times[p] - t) <= STAMP_TOL:
+                pf[i] = self._rows[p][5]
+        for j in need:
+            col = pf[:, j]
+            ok = np.isfinite(col)
+            if ok.sum() >= 2 and not np.all(col[ok] == col[ok][0]):  # (a stuck proxy: no)
+                f[ok, j], mf[ok, j] = col[ok], True
+                out[j] = True
+        return out
+
+    def _extended(self, y, md, f, mf, stuck):
         """A generator whose span has no report measured with the reference's: its measured
         reports minus the reference's measured mean, from the span, else from up to
         ``extend`` reports after it (waited for: None until they are in). ``y`` is updated."""
         lo, hi = self.span()
-        need = [j for j in range(len(self.gen_ch)) if not md[:, j].any()]
+        if stuck[-1]:
+            return y  # a stuck reference: its reports after the span are stuck too
+        need = [j for j in range(len(self.gen_ch)) if not md[:, j].any() and not stuck[j]]
         if not need:
             return y
         after = None
         for j in need:
             g = f[mf[:, j], j]
             r = f[mf[:, -1], -1]
-            if g.size == 0:  # nothing in the span: the reports after it
+            if g.size == 0 or r.size == 0:  # nothing in the span: the reports after it
                 if after is None:
                     if self._times[-1] < hi + self.extend / self.features.fps - STAMP_TOL:
                         return None
@@ -318,35 +402,48 @@ class FeatureCapture:
         return y
 
     def _skews(self) -> np.ndarray:
-        """Each frequency channel's clock offset, in reports: the fault's inception is one
-        instant at every bus, so a channel whose frequency steps away from its pre-fault level
-        at another stamp than the fault's (the first report after the APPLIED signal's time)
-        is off by the difference (a skewed PMU clock; C37.118's time quality says the same)."""
+        """Each frequency channel's clock offset, in reports, from its PMU's voltage magnitude.
+        A fault's inception and its clearing are each one instant at every bus, and the
+        network's voltages jump at them (algebraically, unlike the frequencies, whose response
+        spreads out from the fault with the machines' inertia): a PMU whose two jumps show at
+        stamps ``o`` reports off the fault's (the first report after each signal's time) has a
+        clock off by ``o`` (a skewed PMU; C37.118's time quality says the same). Per channel
+        and candidate offset the evidence is the smaller of the two jumps there (both must be
+        there, so a lone dynamic step is no clock), on the report grid with dropped reports
+        interpolated; an offset is corrected only if it beats every other by SKEW_CONFIDENCE
+        and exceeds SKEW_DEADBAND (reports/impairments: no false offset on unskewed PMUs)."""
         fps = self.features.fps
-        t_f = self.t_fault
-        times = self._times
-        a = bisect.bisect_left(times, t_f - MAX_SKEW_S - 0.5)
-        b = bisect.bisect_left(times, t_f - MAX_SKEW_S)
-        c = bisect.bisect_right(times, t_f + MAX_SKEW_S + STAMP_TOL)
-        n = len(self.gen_ch) + 1
+        kf = math.floor(self.t_fault * fps + 1e-6) + 1  # the reports the jumps first show in
+        kc = math.floor(self.t_clear * fps + 1e-6) + 1
+        K = round(MAX_SKEW_S * fps)
+        n = len(self.vm_ch)
         out = np.zeros(n, dtype=int)
-        if b <= a or c <= b:
+        a = bisect.bisect_left(self._times, (kf - K - 4) / fps - STAMP_TOL)
+        b = bisect.bisect_right(self._times, (kc + K + 4) / fps + STAMP_TOL)
+        if b - a < 4:
             return out
-        pre = np.array([np.where(r[3], r[1], np.nan) for r in self._rows[a:b]])
-        win = np.array([np.where(r[3], r[1], np.nan) for r in self._rows[b:c]])
-        with warnings.catch_warnings():  # a channel never measured before: NaN, no offset
-            warnings.simplefilter("ignore", RuntimeWarning)
-            level = np.nanmedian(pre, axis=0)
-        e = np.abs(win - level)
-        t_exp = (math.floor(t_f * fps + 1e-6) + 1) / fps
-        tw = np.asarray(times[b:c])
+        kt = np.round(np.asarray(self._times[a:b]) * fps).astype(int)
+        vm = np.array([r[4] for r in self._rows[a:b]])
+        newest = int(kt[-1])
+        offs = np.arange(-K, min(K, newest - kc) + 1)  # the offsets whose jumps are in
+        grid = np.arange(kf - K - 1, kc + K + 1)
         for j in range(n):
-            ej = e[:, j]
-            if not np.isfinite(ej).any() or np.nanmax(ej) < MIN_STEP_HZ:
+            m = np.isfinite(vm[:, j])
+            if m.sum() < 4:
                 continue
-            first = int(np.flatnonzero(ej >= 0.25 * np.nanmax(ej))[0])
-            k = int(round((tw[first] - t_exp) * fps))
-            out[j] = k if abs(k) > SKEW_DEADBAND else 0
+            v = np.interp(grid, kt[m], vm[m, j], left=np.nan, right=np.nan)
+            jump = np.abs(np.diff(v))  # jump[i]: from report grid[i] to grid[i + 1]
+            at_f, at_c = jump[kf + offs - grid[0] - 1], jump[kc + offs - grid[0] - 1]
+            ev = np.fmin(at_f, at_c)
+            if not np.isfinite(ev).any():
+                continue
+            ev = np.where(np.isfinite(ev), ev, -np.inf)
+            i = int(np.argmax(ev))
+            rest = np.delete(ev, i)
+            if ev[i] < MIN_STEP_PU or (rest.size and ev[i] < SKEW_CONFIDENCE * rest.max()):
+                continue
+            o = int(offs[i])
+            out[j] = o if abs(o) > SKEW_DEADBAND else 0
         return out
 
     def _deskewed(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -398,32 +495,76 @@ class FeatureCapture:
 
 
 # -- the captures a coordinator (or the offline chain) can run ------------------------------
-CAPTURES = ("measured+extend+fill", "frames", "measured", "measured+extend",
-            "measured+extend+fill+deskew")  #: the first is the coordinator's default
+#: the steps a capture is made of (a kind is ``frames``, or steps joined by ``+``, in this order)
+STEPS = ("measured", "stuck", "proxy", "extend", "fill", "deskew")
+CAPTURES = ("measured+stuck+proxy+extend+fill+deskew", "frames", "measured", "measured+extend",
+            "measured+extend+fill", "measured+extend+fill+deskew",
+            "measured+stuck+extend+fill+deskew")  #: measured side by side; the first is the
+# coordinator's default (reports/impairments)
 DEFAULT_CAPTURE = CAPTURES[0]
 EXTEND_REPORTS = 12  #: ``extend``: a generator without a measured report in the span takes up
 # to this many reports after it (0.2 s at 60 fps; a loss burst is 10 on average)
 
 
-def capture_for(model, reference_bus: int, f_nominal: float, kind: str = DEFAULT_CAPTURE,
-                window_s: float = 1.0) -> FeatureCapture:
-    """The capture ``kind`` for ``model``'s features (one of CAPTURES, measured side by side by
-    `tac validate impairments`, reports/impairments/): ``frames`` every value of the span's
-    complete frames, repaired ones included (the capture before issue 27); ``measured`` each
-    channel over its measured values only; ``+extend`` a generator with none in the span takes
-    its measured reports after it (EXTEND_REPORTS at most, the decision waits for them);
-    ``+fill`` the thin-data guard (a channel with no value at all takes the model's training
-    mean, and the decision says so); ``+deskew`` each frequency channel read at its clock's
-    offset, found from the fault's inception (not the default: it finds false offsets on some
-    unskewed PMUs)."""
-    if kind not in CAPTURES:
-        raise ConfigError(f"capture {kind!r}: not one of {', '.join(CAPTURES)}")
+def capture_steps(kind: str) -> tuple[str, ...]:
+    """``kind``'s steps (``frames``: none); a clear error for an unknown or misordered one."""
+    if kind == "frames":
+        return ()
+    steps = tuple(kind.split("+"))
+    bad = [x for x in steps if x not in STEPS]
+    if bad or not steps or steps[0] != "measured" or len(set(steps)) != len(steps) or \
+            list(steps) != sorted(steps, key=STEPS.index):
+        raise ConfigError(f"capture {kind!r}: 'frames', or 'measured' then any of "
+                          f"{', '.join(STEPS[1:])} joined by '+', in that order"
+                          + (f" (unknown: {', '.join(bad)})" if bad else ""))
+    return steps
+
+
+def frequency_proxies(case) -> dict[int, int]:
+    """Per PMU bus, the nearest other PMU bus (fewest branches; the case's PMU order breaks a
+    tie): the ``proxy`` step reads a frequency channel without any measured report in y02's
+    span from there (reports/impairments: 0.6-2 mHz from the reference's own y02 terms)."""
+    net = case.network
+    adj: dict[int, set[int]] = {}
+    for a, b in net["line_pairs"]:
+        adj.setdefault(a, set()).add(b)
+        adj.setdefault(b, set()).add(a)
+    order = list(dict.fromkeys(p.bus for p in case.pmus))
+    rank = {b: i for i, b in enumerate(order)}
+    out = {}
+    for b0 in order:
+        seen, ring = {b0}, [b0]
+        while ring and b0 not in out:
+            nxt = sorted({v for u in ring for v in adj.get(u, ()) if v not in seen})
+            seen.update(nxt)
+            hit = [v for v in nxt if v in rank]
+            if hit:
+                out[b0] = min(hit, key=rank.__getitem__)
+            ring = nxt
+    return out
+
+
+def capture_for(model, case, kind: str = DEFAULT_CAPTURE, window_s: float = 1.0) -> FeatureCapture:
+    """The capture ``kind`` for ``model``'s features on ``case``'s PMUs (CAPTURES are measured
+    side by side by `tac validate impairments`, reports/impairments/): ``frames`` every value
+    of the span's complete frames, repaired ones included (the capture before issue 27);
+    ``measured`` each channel over its measured values only; ``+stuck`` a frequency channel
+    that repeats one value through the fault is no measurement; ``+proxy`` a frequency channel
+    without a measured report in the span is read at the nearest other PMU bus; ``+extend`` a
+    generator with none in the span takes its measured reports after it (EXTEND_REPORTS at
+    most, the decision waits for them); ``+fill`` the thin-data guard (a channel with no value
+    at all takes the model's training mean, and the decision says so); ``+deskew`` each
+    frequency channel read at its PMU clock's offset, found from the voltage jumps at the
+    fault's inception and clearing."""
+    steps = capture_steps(kind)
     tie, gens = parse_feature_names(model.y0_names)
     fill = np.asarray(model.scaler.mean, float)[: len(tie) + len(gens)]
-    return FeatureCapture(tie, gens, reference_bus, window_s, f_nominal,
-                          measured=kind != "frames", fill=fill if "fill" in kind else None,
-                          deskew="deskew" in kind,
-                          extend=EXTEND_REPORTS if "extend" in kind else 0)
+    return FeatureCapture(tie, gens, case.reference_bus, window_s, case.spec.f_nominal,
+                          measured=bool(steps), fill=fill if "fill" in steps else None,
+                          deskew="deskew" in steps,
+                          extend=EXTEND_REPORTS if "extend" in steps else 0,
+                          stuck="stuck" in steps,
+                          proxies=frequency_proxies(case) if "proxy" in steps else None)
 
 
 APPLIED_EVENT, CLEARED_EVENT = 0, 1  #: FaultEvent.KIND_APPLIED / KIND_CLEARED
