@@ -225,6 +225,10 @@ def run(args: argparse.Namespace) -> int:
     spec = load_graph(root / cfg.graph)
     faults = cfg.faults or list(case.fault_buses)
     events = [(oc, b) for oc in cfg.ocs for b in faults][: args.events or None]
+    if getattr(args, "scenarios", None):  # the command line's pick of the config's scenarios
+        cfg = parse_config(FaultCampaign, {**cfg.model_dump(),
+                                           "scenarios": args.scenarios.split(",")},
+                           f"{cfg_path} with --scenarios")
     scenarios = [SCENARIOS[s] for s in cfg.scenarios]
     out = Path(args.out or root / "reports" / "faults" / case.case_id)
     out.mkdir(parents=True, exist_ok=True)
@@ -379,7 +383,9 @@ def _plot(path: Path, table: list[dict], case_id: str) -> None:
 
 def _write(path: Path, cfg, cfg_path: Path, case, events, table, wall: float, args) -> None:
     cmd = f"tac experiment faults --config {cfg_path}" + (
-        f" --events {args.events}" if args.events else "")
+        f" --events {args.events}" if args.events else "") + (
+        f" --scenarios {args.scenarios}" if getattr(args, "scenarios", None) else "") + (
+        f" --workers {args.workers}" if getattr(args, "workers", 1) > 1 else "")
     lines = [f"# Fault campaign — {case.case_id}", "",
              f"Command: `{cmd}` ({len(events)} events: fault buses "
              f"{sorted({b for _, b in events})} at {', '.join(cfg.ocs)}; horizon "
@@ -423,6 +429,8 @@ def register(cli) -> None:
     p.add_argument("--config", default="config/experiments/faults_wecc179.yaml")
     p.add_argument("--events", type=int, default=0, help="only the first N events (0: all)")
     p.add_argument("--out", help="report folder (default reports/faults/<case>)")
+    p.add_argument("--scenarios", default=None, help="comma list: run only these scenarios "
+                   "(default: the config's)")
     p.add_argument("--workers", type=int, default=1, help="events run side by side on a local "
                    "Dask cluster of this many worker processes, each graph on a DDS domain of "
                    "its own (default 1: in this process)")

@@ -3,6 +3,8 @@ last /diagnostics report of the run, per PMU per sim second."""
 
 import math
 
+import pytest
+
 from tac_tools.bench_graph import supervisor_fps
 
 
@@ -35,11 +37,20 @@ def test_cpu_per_node_is_read_from_proc_and_agents_are_summed():
         group = SimpleNamespace(runs=[SimpleNamespace(popen=busy, node=SimpleNamespace(label="busy")),
                                       SimpleNamespace(popen=idle, node=SimpleNamespace(label="idle"))])
         start = (time.perf_counter(), node_cpu(group))
-        time.sleep(1.0)
-        cores = cpu_cores(start, node_cpu(group))
+        # until the busy one has used 0.2 s of CPU: a loaded (or throttled) machine gives it
+        # less than a core, and the figure must still be its share, not a fixed one
+        end = time.monotonic() + 30.0
+        while node_cpu(group)["busy"] - start[1]["busy"] < 0.2 and time.monotonic() < end:
+            time.sleep(0.1)
+        wall = time.perf_counter() - start[0]
+        used = node_cpu(group)
+        cores = cpu_cores(start, used)
     finally:
         busy.kill(), idle.kill(), busy.wait(), idle.wait()
-    assert cores["busy"] > 0.3 and cores["idle"] < 0.1, cores
+    busy_s = used["busy"] - start[1]["busy"]
+    assert busy_s >= 0.2, used
+    assert cores["busy"] == pytest.approx(busy_s / wall, rel=0.2), cores
+    assert cores["idle"] < 0.02 + cores["busy"] / 10, cores
     line = cpu_line({"grid_sim": 0.57, "supervisor": 0.14, "ibr_agent_dc6": 0.05,
                      "ibr_agent_dc7": 0.04})
     assert line == "grid_sim 0.57, supervisor 0.14, 2 agents 0.09; 0.80 in all"

@@ -306,3 +306,32 @@ def test_extend_takes_a_generator_unmeasured_in_the_span_from_the_reports_after_
     assert plain.y0[2] == pytest.approx(-0.05, abs=1e-9)  # the repaired values
     assert got.y0 == pytest.approx([100.0, 0.1, -0.1], abs=1e-9)  # measured, just after
     assert "f[12]" in got.partial_channels
+
+
+def test_the_offline_table_scores_each_pick_against_the_clean_pick_the_best_and_the_fixed_set(
+        tmp_path):
+    from tac.experiments.impairments import last_line, summarise, write_report
+
+    def row(scenario, pick, S, clean_S=1.0, best=0.9, fixed=1.1):
+        return {"scenario": scenario, "clean_pick": 3, "clean_S": clean_S, "best": best,
+                "S_fixed_pre": fixed, "clean_y0": [1.0, 2.0, 3.0], "repaired_share": 0.0,
+                "variants": {"v": {"decided": True, "pick": pick, "S": S, "y0": [1.0, 2.0, 3.3],
+                                   "partial": [], "unmeasured": [], "filled": []}}}
+
+    rows = [row("unimpaired", 3, 1.0), row("unimpaired", 3, 1.0),
+            row("loss", 3, 1.0), row("loss", 5, 1.2)]
+    table = summarise(rows, 1, ["v"])
+    loss = next(t for t in table if t["scenario"] == "loss")
+    assert loss["same_pick_pct"] == 50.0
+    assert loss["ta_vs_clean_mean"] == pytest.approx(1.1) and loss["ta_vs_clean_max"] == 1.2
+    assert loss["regret_max_pct"] == pytest.approx(100 * (1.2 - 0.9) / 0.9)
+    assert loss["worse_than_fixed"] == 1 and loss["y02_err_mean"] == pytest.approx(0.3 / 13 ** 0.5)
+    assert last_line(table, "v") == ("impairments worst_same_pick=50.0 worst_regret_mean="
+                                     f"{(100 * 0.1 / 0.9 + 100 * 0.3 / 0.9) / 2:.2f} "
+                                     f"worst_vs_fixed_mean={(100 * (1 - 1 / 1.1) + 100 * (1 - 1.2 / 1.1)) / 2:.2f}")
+    meta = {"case": "kundur", "command": "tac validate impairments --case kundur", "model": "m",
+            "ocs": ["OC2"], "faults": [8], "n_events": 2, "failed": [], "data": "data/x",
+            "wall_s": 1.0, "fixed_set": ["dc6"], "what": {"loss": "random loss"}}
+    write_report(tmp_path, rows, table, meta, ["v"], last_line(table, "v"))
+    text = (tmp_path / "README.md").read_text()
+    assert "| loss | v | 50 % | 1.1000 / 1.2000 |" in text and str(tmp_path) not in text

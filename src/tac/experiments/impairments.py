@@ -18,10 +18,12 @@ Per event (OC, fault) of a data set made with the batch engine (bus angles kept)
 Each decision is scored against the data set's S of every combination (switched at the case's
 t_switch) and against the fixed set switched on before the fault (batch engine,
 ``run_events(pre_combo=fixed)``). Capture variants (``--variants``) are measured side by side
-on the same frames (tac.runtime.capture.CAPTURES; the first, ``measured+extend+fill``, is the
-coordinator's default ``y0_capture``): ``frames`` (the capture before issue 27: every value of
-the span, repaired ones included), ``measured`` (y0 from measured values only, repaired values
-only where a channel has none), ``+extend``, ``+fill`` (the thin-data guard), ``+deskew``. The report also holds the diagnosis: how far each scenario's y01 and y02 are
+on the same frames (tac.runtime.capture.CAPTURES; the first is the coordinator's default
+``y0_capture``): ``frames`` (the capture before issue 27: every value of the span, repaired
+ones included), ``measured`` (y0 from measured values only, repaired values only where a
+channel has none), then the steps ``+stuck``, ``+proxy``, ``+extend``, ``+fill`` (the thin-data
+guard), ``+deskew`` (tac.runtime.capture.STEPS). The report also holds the diagnosis: how far
+each scenario's y01 and y02 are
 from the clean (data set) y0, and how much of that is the supervisor's repair.
 """
 
@@ -269,6 +271,7 @@ def summarise(rows: list[dict], n_tl: int, variants) -> list[dict]:
             vs = [r["variants"][v] for r in rs]
             same = [x["pick"] == r["clean_pick"] for x, r in zip(vs, rs, strict=True)]
             reg = [100 * (x["S"] - r["best"]) / r["best"] for x, r in zip(vs, rs, strict=True)]
+            vs_clean = [x["S"] / r["clean_S"] for x, r in zip(vs, rs, strict=True)]
             vf = [100 * (1 - x["S"] / r["S_fixed_pre"]) for x, r in zip(vs, rs, strict=True)]
             e01 = [_rel(x["y0"][:n_tl], r["clean_y0"][:n_tl]) for x, r in
                    zip(vs, rs, strict=True) if x["y0"] is not None]
@@ -278,6 +281,8 @@ def summarise(rows: list[dict], n_tl: int, variants) -> list[dict]:
                 "scenario": name, "variant": v, "events": len(rs),
                 "same_pick_pct": 100 * float(np.mean(same)),
                 "regret_mean_pct": float(np.mean(reg)), "regret_max_pct": float(np.max(reg)),
+                "ta_vs_clean_mean": float(np.mean(vs_clean)),
+                "ta_vs_clean_max": float(np.max(vs_clean)),
                 "vs_fixed_mean_pct": float(np.mean(vf)), "vs_fixed_min_pct": float(np.min(vf)),
                 "worse_than_fixed": int(sum(x < 0 for x in vf)),
                 "no_decision": int(sum(not x["decided"] for x in vs)),
@@ -339,24 +344,32 @@ def write_report(out: Path, rows, table, meta: dict, variants, headline: str) ->
          "decision, every DC stays off. Scored against the data set's S of every combination "
          "(switched at t_switch) and the fixed set "
          f"({', '.join(meta['fixed_set'])}) switched on before the fault (batch engine).", "",
-         "Capture variants (the first is the coordinator's default, `y0_capture`): `frames` = "
-         "the capture before issue 27 (every value of "
-         "the span's complete frames, repaired ones included); `measured` = each channel "
-         "averaged over its measured values only (repaired ones only where it has none); "
-         "`+extend` = a generator without any report measured with the reference's in the span "
-         "takes its measured reports minus the reference's measured mean, from the span, else "
-         f"from up to {capture.EXTEND_REPORTS} reports after it (the decision waits for them); "
-         "`+fill` = and the thin-data guard (a channel without any value takes the "
-         "model's training mean, and the decision is marked partial); `+deskew` = and each "
-         "frequency channel read at its clock's offset, found from the instant its frequency "
-         "steps at the fault's inception (one instant at every bus).", "",
-         "| scenario | capture | same pick as clean y0 | regret mean / max | TA vs fixed, mean "
+         "Capture variants (the first is the coordinator's default, `y0_capture`; steps of "
+         "tac.runtime.capture, joined by `+`): `frames` = the capture before issue 27 (every "
+         "value of the span's complete frames, repaired ones included); `measured` = each "
+         "channel averaged over its measured values only (repaired ones only where it has "
+         "none); `stuck` = a frequency channel whose measured values from the fault's "
+         "inception to the span's end are one value, bit for bit, is no measurement; `proxy` "
+         "= a frequency channel (a generator's or the reference's) without any measured report "
+         "in the span is read at the nearest other PMU bus (fewest branches) at the same "
+         "instants; `extend` = a generator without any report measured with the reference's "
+         "in the span takes its measured reports minus the reference's measured mean, from "
+         f"the span, else from up to {capture.EXTEND_REPORTS} reports after it (the decision "
+         "waits for them); `fill` = the thin-data guard (a channel without any value takes the "
+         "model's training mean, and the decision is marked partial); `deskew` = each "
+         "frequency channel read at its PMU clock's offset, found from the jumps of the PMU's "
+         "voltage magnitude at the fault's inception and at its clearing (one instant at "
+         "every bus; an offset is taken only when it beats every other by "
+         f"{capture.SKEW_CONFIDENCE:g}x and exceeds {capture.SKEW_DEADBAND} report).", "",
+         "| scenario | capture | same pick as clean y0 | TA / clean y0's pick, mean / max | "
+         "regret mean / max | TA vs fixed, mean "
          "(worst) | worse than fixed | no decision | partial y0 | y01 err mean / max | y02 err "
          "mean / max | span values repaired | span frames incomplete |",
-         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in table:
         L.append(
             f"| {r['scenario']} | {r['variant']} | {r['same_pick_pct']:.0f} % | "
+            f"{r['ta_vs_clean_mean']:.4f} / {r['ta_vs_clean_max']:.4f} | "
             f"{r['regret_mean_pct']:.2f} / {r['regret_max_pct']:.2f} % | "
             f"{r['vs_fixed_mean_pct']:+.2f} ({r['vs_fixed_min_pct']:+.2f}) % | "
             f"{r['worse_than_fixed']} | {r['no_decision']} | {r['partial_decisions']} | "
