@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import shutil
 
 import numpy as np
@@ -74,3 +75,33 @@ def test_a_data_set_records_the_dc_design_it_was_made_with():
     assert not a.compatible(b)  # other tuning, other hash
     old = a.model_copy(update={"dc_design": ""})  # a set made before the field existed
     assert old.compatible(a) and old.case_name == "wecc179"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--points", "-5"], r"--points -5: must be in \(0, 1\)"),
+    (["--points", "0"], r"--points 0: must be in \(0, 1\)"),
+    (["--points", "1.5"], r"--points 1.5: must be in \(0, 1\)"),
+    (["--points", "nan"], r"--points nan: must be in \(0, 1\)"),
+    (["--swing-mhz", "0"], r"--swing-mhz 0: must be in \(0, inf\)"),
+    (["--swing-mhz", "-20"], r"--swing-mhz -20: must be in \(0, inf\)"),
+    (["--tw", "0"], r"--tw 0: must be in \(0, inf\)"),
+    (["--tw", "inf"], r"--tw inf: must be in \(0, inf\)"),
+    (["--modes", "2"], r"--modes 2: must be an integer >= 3 .*3 DCs"),
+    (["--modes", "-1"], r"--modes -1: must be an integer >= 3"),
+    (["--name", "../x"], r"--name '\.\./x': must be letters"),
+    (["--oc", "OC99"], r"operating condition 'OC99' not in case kundur"),
+])
+def test_design_dcs_bad_option_names_it_and_writes_nothing(argv, message, tmp_path, monkeypatch,
+                                                           capsys):
+    from tac.cli import main
+
+    cfg = tmp_path / "config"
+    shutil.copytree(config_dir(), cfg)
+    monkeypatch.setenv("TAC_CONFIG_DIR", str(cfg))
+    monkeypatch.chdir(tmp_path)
+    before = sorted(p for p in tmp_path.rglob("*"))
+    rc = main(["design", "dcs", "--case", "kundur", "--out", str(tmp_path / "rep"), *argv])
+    err = capsys.readouterr().err
+    assert rc == 1 and "Traceback" not in err
+    assert re.search(message, err), err
+    assert sorted(p for p in tmp_path.rglob("*")) == before  # no overlay, no report

@@ -3,8 +3,44 @@
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import shlex
 from pathlib import Path
+
+# the options' valid ranges: (low, high, low included, high included, what it is)
+RANGES = {
+    "points": (0.0, 1.0, False, False, "damping added to the target mode, a fraction"),
+    "swing_mhz": (0.0, math.inf, False, False, "mHz"),
+    "tw": (0.0, math.inf, False, False, "s"),
+}
+
+
+def _range_text(lo: float, hi: float, lo_in: bool, hi_in: bool) -> str:
+    return f"{'[' if lo_in else '('}{lo:g}, {'inf' if math.isinf(hi) else f'{hi:g}'}" + (
+        "]" if hi_in else ")")
+
+
+def check_options(args: argparse.Namespace, case) -> None:
+    """ConfigError naming the first out-of-range option of ``tac design dcs`` and its range,
+    before anything is computed or written."""
+    from tac.errors import ConfigError
+
+    n_dcs = len(case.dc_ids)
+    for name, (lo, hi, lo_in, hi_in, what) in RANGES.items():
+        v = getattr(args, name)
+        ok = math.isfinite(v) and (v >= lo if lo_in else v > lo) and (v <= hi if hi_in else v < hi)
+        if not ok:
+            raise ConfigError(f"--{name.replace('_', '-')} {v:g}: must be in "
+                              f"{_range_text(lo, hi, lo_in, hi_in)} ({what})")
+    if args.modes < max(1, n_dcs):
+        raise ConfigError(f"--modes {args.modes}: must be an integer >= {max(1, n_dcs)} (at least "
+                          f"one mode per DC; the case has {n_dcs} DCs)")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", args.name):
+        raise ConfigError(f"--name {args.name!r}: must be letters, digits, '_', '-' or '.' (it "
+                          "names the overlay file)")
+    if args.oc is not None:
+        case.oc(args.oc)  # ConfigError naming the case's OCs
 
 
 def _dcs(args: argparse.Namespace) -> int:
@@ -16,6 +52,7 @@ def _dcs(args: argparse.Namespace) -> int:
     command = (f"tac design dcs --case {shlex.quote(args.case)} --name {args.name} "
                f"--points {args.points:g} --swing-mhz {args.swing_mhz:g} --tw {args.tw:g}")
     case = load_case(args.case)
+    check_options(args, case)
     res = design_dcs(case, oc=args.oc, design=args.name, n_modes=args.modes, points=args.points,
                      swing_mhz=args.swing_mhz, Tw=args.tw)
     overlay = write_overlay(res, command)
