@@ -44,8 +44,10 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "run": ("run a package's executable, as `ros2 run` does", ("tac_tools.commands",)),
     "topic": ("list, echo and time topics", ("tac_tools.topic_cli",)),
     "train": ("train a Total-Action model (CV over a grid)", ("tac.learn.commands",)),
-    "validate": ("validate the engines, the features and decisions under PMU impairments", (
-        "tac.experiments.feature_fidelity", "tac.experiments.impairments", "tac.grid.commands")),
+    "validate": ("validate the engines, the features, decisions under PMU impairments and MBC's "
+                 "linearisation", (
+        "tac.experiments.feature_fidelity", "tac.experiments.impairments", "tac.grid.commands",
+        "tac.mbc.crosscheck")),
     "view": ("live view of the running graph (Foxglove)", ("tac_tools.view.cli",)),
 }
 

@@ -148,11 +148,13 @@ def test_bad_inputs_raise_config_error(tmp_path):
 def test_command_line_round_trip(tmp_path):
     from tac.cli import build
 
-    cfg = _cfg(tmp_path, lc_epochs=5)
+    cfg = _cfg(tmp_path, lc_epochs=5, mbc_linearisation="andes")
     cmd = cfg.command("b")
     assert "--sections b" in cmd and "--no-mbc" in cmd and "--lc-epochs 5" in cmd
+    assert "--mbc-linearisation andes" in cmd and "linearisation" not in _cfg(tmp_path).command()
     args = build().parser.parse_args(cmd.split()[1:])
     assert args.sections == "b" and args.no_mbc and args.lc_epochs == 5
+    assert args.mbc_linearisation == "andes"
     assert args.func.__module__ == "tac.experiments.paper_commands"
 
 

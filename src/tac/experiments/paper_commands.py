@@ -12,7 +12,8 @@ def _paper(args: argparse.Namespace) -> int:
     out = args.out or f"reports/paper/{args.case}"
     cfg = PaperConfig(
         case=args.case, data=args.data, model=args.model, out=out, sections=args.sections,
-        mbc=not args.no_mbc, mbc_ocs=args.mbc_ocs, faults_a=args.faults_a, cases_b=args.cases_b,
+        mbc=not args.no_mbc, mbc_ocs=args.mbc_ocs, mbc_linearisation=args.mbc_linearisation,
+        faults_a=args.faults_a, cases_b=args.cases_b,
         gen_faults=args.gen_faults, gen_ocs=args.gen_ocs, gen_train_faults=args.gen_train_faults,
         lc_epochs=args.lc_epochs, lc_counts=args.lc_counts, lc_test_ocs=args.lc_test_ocs,
         lc_data=args.lc_data,
@@ -41,6 +42,9 @@ def register(cli) -> None:
     p.add_argument("--no-mbc", action="store_true", help="skip the model-based baseline (slow)")
     p.add_argument("--mbc-ocs", default="all",
                    help="OCs whose events get an MBC pick: base | all | OC1,OC2 (default all)")
+    p.add_argument("--mbc-linearisation", choices=("batch", "andes"), default="batch",
+                   help="MBC's A(q) and x0 from the batch engine (autograd Jacobian, its own "
+                        "fault run: every event) or from ANDES (EIG, TDS; default batch)")
     p.add_argument("--heldout-model", default="",
                    help="section h: a model trained without some OCs, scored on them (default "
                         "models/wecc179/eval/ocs-OC6-OC10/structured-ens5 on wecc179)")

@@ -1,4 +1,5 @@
-"""Model-based coordination (MBC), the paper's baseline: A(q) from ANDES EIG per switching status,
+"""Model-based coordination (MBC), the paper's baseline: A(q) per switching status (ANDES EIG, or
+the batch engine's autograd Jacobian: ``linearisation="batch"``),
 Total Action from eigenvalues/eigenvectors (eq. 3), Total Action Sensitivities and the switching
 law (eq. 4), the offline superset of scenarios and the online nearest-scenario pick.
 
@@ -10,17 +11,19 @@ law (eq. 4), the offline superset of scenarios and the online nearest-scenario p
 
 from tac.mbc.action import ModalAction, total_action_eig, total_action_vanloan
 from tac.mbc.decide import MbcDecision, ModelBasedCoordinator
-from tac.mbc.initial import InitialCondition, initial_condition
-from tac.mbc.linear import Linearizer, LinearModel
+from tac.mbc.initial import InitialCondition, batch_initial_condition, initial_condition
+from tac.mbc.linear import BatchLinearizer, Linearizer, LinearModel
 from tac.mbc.tas import discrete_sensitivities, sensitivities, switching_law
 
 __all__ = [
+    "BatchLinearizer",
     "InitialCondition",
     "LinearModel",
     "Linearizer",
     "MbcDecision",
     "ModalAction",
     "ModelBasedCoordinator",
+    "batch_initial_condition",
     "discrete_sensitivities",
     "initial_condition",
     "sensitivities",

@@ -34,7 +34,7 @@ def _horizon(s: str):
 
 def _mbc_kw(args) -> dict:
     return {"t0": args.t0, "horizon": _horizon(args.horizon), "h": args.h, "tas": args.tas,
-            "cache_dir": args.cache}
+            "cache_dir": args.cache, "linearisation": args.linearisation}
 
 
 def _decide(args: argparse.Namespace) -> int:
@@ -118,7 +118,7 @@ def _compare(args: argparse.Namespace) -> int:
     from tac.mbc.evaluate import compare_with_dataset
 
     rows = compare_with_dataset(args.data, ocs=_strs(args.ocs), faults=_ints(args.faults),
-                                statuses=not args.no_statuses)
+                                statuses=not args.no_statuses, linearisation=args.linearisation)
     print(f"{'event':12s} {'S none':>9s} {'S best':>9s} {'S MBC':>9s} best MBC eq3min "
           "regret% red.MBC% red.best% spearman")
     for r in rows:
@@ -147,6 +147,13 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tas", choices=("relaxed", "discrete"), default="relaxed",
                    help="dS/dq at relaxed q (paper) or the status-to-status difference")
     p.add_argument("--cache", default=None, help="folder caching A(q) as .npz")
+    _linearisation(p)
+
+
+def _linearisation(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--linearisation", choices=("andes", "batch"), default="andes",
+                   help="A(q) and x0 from ANDES (EIG, TDS) or the batch engine (autograd "
+                        "Jacobian, its own fault run)")
 
 
 def register(cli) -> None:
@@ -187,3 +194,4 @@ def register(cli) -> None:
     m.add_argument("--faults", default=None)
     m.add_argument("--no-statuses", action="store_true")
     m.add_argument("--out", default=None, help="JSON file for the rows")
+    _linearisation(m)

@@ -20,8 +20,8 @@ from tac.grid.case import Case, load_case
 from tac.grid.fault import Fault
 from tac.grid.oc import OperatingCondition, resolve_oc
 from tac.mbc.action import total_action_eig
-from tac.mbc.initial import InitialCondition, initial_condition
-from tac.mbc.linear import Linearizer, check_q
+from tac.mbc.initial import InitialCondition, batch_initial_condition, initial_condition
+from tac.mbc.linear import check_q, make_linearizer
 from tac.mbc.tas import discrete_sensitivities, sensitivities, switching_law
 
 TAS_METHODS = ("relaxed", "discrete")
@@ -62,7 +62,8 @@ class MbcDecision:
 
 
 class ModelBasedCoordinator:
-    """MBC on the ANDES plant of one (case, OC)."""
+    """MBC on the plant of one (case, OC): ``linearisation`` ``"andes"`` (A(q) from ANDES EIG, x0
+    from an ANDES run) or ``"batch"`` (both from the batch engine, :mod:`tac.mbc.linear`)."""
 
     def __init__(
         self,
@@ -74,6 +75,7 @@ class ModelBasedCoordinator:
         tas: str = "relaxed",
         cache_dir=None,
         engine=None,
+        linearisation: str = "andes",
     ) -> None:
         self.case = case if isinstance(case, Case) else load_case(case)
         self.oc = resolve_oc(self.case, oc)
@@ -84,14 +86,19 @@ class ModelBasedCoordinator:
         if isinstance(horizon, str) and horizon != "case":
             raise ConfigError(f"MBC: horizon {horizon!r} must be 'case', a number or None")
         self.t0_mode, self.horizon_opt, self.h, self.tas_method = t0, horizon, h, tas
-        self.lin = Linearizer(self.case, self.oc, engine=engine, cache_dir=cache_dir)
+        self.lin = make_linearizer(self.case, self.oc, linearisation, engine=engine,
+                                   cache_dir=cache_dir)
+        self.linearisation = linearisation
         self.w_s = 2 * np.pi * self.case.spec.f_nominal
 
     @property
     def engine(self):
-        return self.lin.engine
+        """The ANDES engine (``andes``) or the batch plant (``batch``) the model comes from."""
+        return self.lin.engine if self.linearisation == "andes" else self.lin.plant
 
     def initial(self, fault: Fault | int) -> InitialCondition:
+        if self.linearisation == "batch":
+            return batch_initial_condition(self.lin.plant, self.case, fault, self.t0_mode)
         return initial_condition(self.engine, self.case, fault, self.t0_mode)
 
     def horizon(self, ic: InitialCondition) -> float | None:
@@ -102,7 +109,7 @@ class ModelBasedCoordinator:
     def action(self, ic: InitialCondition, q) -> float:
         """Eq. 3 S of status ``q`` (plus the common pre-switch action when t0 = 'switch')."""
         lm = self.lin.model(q)
-        r = total_action_eig(lm, lm.project(ic.x0), self.engine.machine_H, self.w_s,
+        r = total_action_eig(lm, lm.project(ic.x0), self.lin.machine_H, self.w_s,
                              self.horizon(ic))
         return ic.S_pre + r.S
 
@@ -130,6 +137,7 @@ class ModelBasedCoordinator:
             S_q=float(S_of(q)), S_status=S_status, t0=ic.t0, horizon=self.horizon(ic),
             y01=ic.y01, y02=ic.y02,
             info={"t0_mode": self.t0_mode, "tas_method": self.tas_method, "h": self.h,
+                  "linearisation": self.linearisation,
                   "S_pre": ic.S_pre, "n_eig": self.lin.n_eig,
                   "wall_s": time.time() - t_start},
         )

@@ -15,6 +15,7 @@ from tac.errors import ArtifactError, TacError
 from tac.grid.combination_runs import total_action_batch
 from tac.grid.fault import Fault
 from tac.mbc.decide import ModelBasedCoordinator
+from tac.mbc.linear import clear_cache
 
 
 def linear_check(case, oc, bus: int, xf: float, t_clear: float, combos=None,
@@ -43,7 +44,8 @@ def compare_with_dataset(data_dir, ocs=None, faults=None, statuses: bool = True,
                          progress: bool = True, **mbc_kw) -> list[dict]:
     """Per event: simulated S of MBC's combination (TAS law and eq. 3 argmin) vs the best.
 
-    An event MBC cannot decide (its ANDES run fails) gives a row with ``failed`` (the reason)."""
+    An event MBC cannot decide (its ANDES run fails, with ``linearisation="andes"``) gives a row
+    with ``failed`` (the reason)."""
     from tac.data.dataset import Dataset
     from tac.grid.case import load_case
     from tac.grid.oc import OperatingCondition
@@ -66,11 +68,12 @@ def compare_with_dataset(data_dir, ocs=None, faults=None, statuses: bool = True,
     for ev in evs:
         name = ev.oc["name"]
         if name not in mbcs:
-            mbcs.clear()  # one plant at a time
+            mbcs.clear()  # one plant at a time, and its linear models
+            clear_cache()
             mbcs[name] = ModelBasedCoordinator(case, OperatingCondition.from_dict(ev.oc), **kw)
         mbc = mbcs[name]
         fault = Fault(**ev.fault)
-        try:  # MBC's x0 comes from an ANDES run, which may fail one event: record why, go on
+        try:  # MBC's x0 comes from a nonlinear run, which may fail one event: record why, go on
             d = mbc.decide(fault, statuses=statuses)
         except TacError as exc:
             rows.append({"oc": name, "fault_bus": fault.bus, "failed": str(exc)})

@@ -143,7 +143,8 @@ def build_superset(
         "kind": "tac.mbc.superset", "case": case.case_id, "case_hash": case.hash,
         "dc_ids": list(case.dc_ids), "tie_lines": list(case.tie_lines),
         "gen_buses": list(case.gen_buses), "ocs": [o.name for o in oc_list], "faults": buses,
-        "options": {k: v for k, v in mbc_kw.items() if k in ("t0", "horizon", "h", "tas")},
+        "options": {k: v for k, v in mbc_kw.items() if k in ("t0", "horizon", "h", "tas",
+                                                              "linearisation")},
         "statuses": statuses, "failed": failed, "wall_s": time.time() - t_start,
     }
     sup = Superset(meta, entries)

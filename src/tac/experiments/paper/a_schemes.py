@@ -47,6 +47,7 @@ def run(ctx: Context) -> dict:
         "summary_all": summarise(rows), "summary_held_out": summarise(held) if held else None,
         "n_events": len(rows), "model_split": ctx.model.info.get("split", "?"),
         "mbc_ocs": cfg.mbc_ocs if cfg.mbc else "skipped",
+        "mbc_linearisation": cfg.mbc_linearisation,
         "figures": [FIGURE],
     }
     res["summary_mbc_events"] = summarise([r for r in rows if "MBC" in r["codes"]])
@@ -131,12 +132,17 @@ def _other_paper_faults(shown: list[int]) -> list[str]:
     return L
 
 
+_LIN = {"batch": "A(q) and x0 from the batch engine: its autograd Jacobian, its own fault run",
+        "andes": "A(q) from ANDES EIG, x0 from an ANDES run"}
+
+
 def render(res: dict, info: dict) -> list[str]:
     sch = [s for s in SCHEMES if any(s in r["codes"] for r in res["rows_base"])]
     wecc = paper_case(info["case"])
     L = [f"Base OC {res['base_oc']}; S = the dataset's simulated Total Action of the combination "
          "each scheme picks; DIC = the model's argmin from the event's y01/y02; MBC = tac.mbc's "
-         f"switching law ({res['mbc_ocs']}); best = the argmin over all combinations.",
+         f"switching law ({res['mbc_ocs']}; {_LIN.get(res.get('mbc_linearisation', 'andes'))}); "
+         "best = the argmin over all combinations.",
          "", "**The paper's faults** (ours; the paper's in brackets where it gives them):", ""]
     L += _paper_faults_table(res, sch, wecc)
     L += ["", f"**Every fault at {res['base_oc']}** (reduction vs no DC; DIC regret = "

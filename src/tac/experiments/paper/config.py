@@ -31,6 +31,7 @@ class PaperConfig:
     sections: str = ",".join(SECTIONS)
     mbc: bool = True
     mbc_ocs: str = "all"  # base | all | OC1,OC2 (events whose MBC pick is computed)
+    mbc_linearisation: str = "batch"  # batch | andes (tac.mbc.linear)
     faults_a: str = ""  # comma list; default: the paper's (157, 69) on WECC, else 2 dataset faults
     cases_b: str = ""  # OC:bus,...; default: the paper's 3 cases on WECC, else 3 picked events
     gen_faults: str = ""  # default case.spec.generalisation_fault_buses

@@ -157,90 +157,34 @@ def run_events(
     sp = case.spec
     t_switch = sp.t_switch if t_switch is None else t_switch
     t_end = sp.t_end if t_end is None else t_end
-    faults = [Fault.for_case(case, f) if isinstance(f, int) else f.resolved(case) for f in faults]
-    if not faults:
-        raise ConfigError("run_events: no faults")
-    tf = {(f.t_fault, f.t_clear) for f in faults}
-    if len(tf) != 1:
-        raise ConfigError(f"run_events: faults of one batch share t_fault/t_clear (got {tf})")
-    t_fault, t_clear = tf.pop()
-    if not 0 < t_fault < t_clear <= t_switch < t_end:
-        raise ConfigError(f"run_events: need 0 < t_fault < t_clear <= t_switch < t_end "
-                          f"({t_fault}, {t_clear}, {t_switch}, {t_end})")
     n_c = len(case.dc_ids)
     combos = all_combos(n_c) if combos is None else np.asarray(combos, np.uint8).reshape(-1, n_c)
     dc_pos = _dc_positions(plant)
-    K, nf = len(combos), len(faults)
-    rows = []
-    for f in faults:
-        if f.bus not in m.fault_buses:
-            raise ConfigError(f"run_events: bus {f.bus} has no fault device (fault buses: "
-                              f"{m.fault_buses})")
-        rows.append(m.fault_buses.index(f.bus))
-    y_of = {}
-    for f in faults:  # the fault reactance of this schedule (may differ from the case default)
-        y_of[f.bus] = 1.0 / complex(f.rf, f.xf)
+    K = len(combos)
     wall = time.time()
     dev, dt = m.device, m.dtype
-    H = torch.as_tensor(m.H, dtype=dt, device=dev)[:, None]
-    w_s = 2 * math.pi * sp.f_nominal if sp.f_nominal else W_S_60HZ
-    gen_bf = [plant.bf_index(b) for b in case.gen_buses]
-    ref_bf = plant.bf_index(case.reference_bus)
-    # --- stage 1: one sample per fault until switching ---
-    st = Stepper(m, nf, h)
-    if pre_combo is not None:
-        pre = np.asarray(pre_combo, np.uint8).reshape(n_c)
-        st.q = torch.as_tensor(pre[dc_pos], dtype=dt, device=dev)[:, None].repeat(1, nf)
-    k = torch.as_tensor(rows, device=dev)
-    yf = torch.as_tensor([y_of[f.bus] for f in faults], dtype=m.cdtype, device=dev)
-    saved_y = m.fault_yk.clone()
-    m.fault_yk[k] = yf
-    try:
-        _advance(st, t_fault, h)
-        st.set_fault(k)
-        _advance(st, t_clear, h)
-        st.set_fault(None)
-        # y02: the generator and reference bus angles from the breaker's opening on
-        # (tac.grid.features), read after each step until the feature's span is covered
-        t_rec = record_until(FEATURES, t_clear, sp.f_nominal, extra_reports=1)
-        ang_t, ang = [st.t], [st.bus_angles()[[*gen_bf, ref_bf]]]
-
-        def read_angles(s: Stepper) -> None:
-            if s.t <= t_rec + 1e-9:
-                ang_t.append(s.t)
-                ang.append(s.bus_angles()[[*gen_bf, ref_bf]])
-
-        E_prev = _energy(st.x, m, H, w_s)
-        S = torch.zeros(nf, dtype=dt, device=dev)
-        tr_t, tr_E, tr_w = [st.t], [E_prev], [_omega(m, st.x)]
-        keep = keep_traces or keep_speeds
-        S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s,
-                             rec=(tr_t, tr_E, tr_w) if keep else None, on_step=read_angles)
-        ang_t = np.array(ang_t)
-        ang = torch.stack(ang).cpu().numpy()  # [n_t, n_g + 1, nf]
-        y02 = np.full((nf, len(gen_bf)), np.nan)
-        for i in range(nf):  # NaN when switching comes before the span's end (no y02)
-            with contextlib.suppress(ValueError):
-                y02[i] = y02_from_angles(FEATURES, t_clear, sp.f_nominal, ang_t,
-                                         ang[:, :-1, i], ang[:, -1, i])
-        pre_bad = st.bad.clone()
-        # --- stage 2: fan out to the combinations ---
-        B = nf * K
-        st2 = Stepper(m, B, h, jit=jit or default_jit(B, str(dev)))
-        rep = lambda a: a.repeat_interleave(K, dim=-1)  # noqa: E731  (sample = fault * K + combo)
-        st2.x, st2.a_ref, st2.t = [rep(a) for a in st.x], rep(st.a_ref), st.t
-        if st.v_guess is not None:
-            st2.v_guess = Cx(rep(st.v_guess.re), rep(st.v_guess.im))
-        st2.bad, st2.bad_t = rep(st.bad), rep(st.bad_t)
-        qc = torch.as_tensor(combos[:, dc_pos].T, dtype=dt, device=dev)  # [n_dc, K]
-        st2.q = qc.repeat(1, nf)
-        S2 = rep(S)
-        E2 = rep(E_prev)
-        tr2 = ([st2.t], [E2], [_omega(m, st2.x)])
-        S2, _ = _advance(st2, t_end, h, S=S2, E_prev=E2, H=H, w_s=w_s, rec=tr2 if keep else None,
-                         progress=progress)
-    finally:
-        m.fault_yk.copy_(saved_y)
+    keep = keep_traces or keep_speeds
+    pre = pre_switch(plant, faults, t_switch, h, pre_combo=pre_combo, keep=keep, t_end=t_end)
+    faults, st, S, E_prev, y02 = pre.faults, pre.st, pre.S, pre.E_prev, pre.y02
+    ang_t, ang, (tr_t, tr_E, tr_w) = pre.ang_t, pre.ang, pre.trace
+    nf, t_clear = len(faults), faults[0].t_clear
+    H, w_s = _energy_weights(plant)
+    pre_bad = st.bad.clone()
+    # --- stage 2: fan out to the combinations ---
+    B = nf * K
+    st2 = Stepper(m, B, h, jit=jit or default_jit(B, str(dev)))
+    rep = lambda a: a.repeat_interleave(K, dim=-1)  # noqa: E731  (sample = fault * K + combo)
+    st2.x, st2.a_ref, st2.t = [rep(a) for a in st.x], rep(st.a_ref), st.t
+    if st.v_guess is not None:
+        st2.v_guess = Cx(rep(st.v_guess.re), rep(st.v_guess.im))
+    st2.bad, st2.bad_t = rep(st.bad), rep(st.bad_t)
+    qc = torch.as_tensor(combos[:, dc_pos].T, dtype=dt, device=dev)  # [n_dc, K]
+    st2.q = qc.repeat(1, nf)
+    S2 = rep(S)
+    E2 = rep(E_prev)
+    tr2 = ([st2.t], [E2], [_omega(m, st2.x)])
+    S2, _ = _advance(st2, t_end, h, S=S2, E_prev=E2, H=H, w_s=w_s, rec=tr2 if keep else None,
+                     progress=progress)
     wall = time.time() - wall
     S2 = S2.cpu().numpy().reshape(nf, K)
     bad = st2.bad.cpu().numpy().reshape(nf, K)
@@ -285,6 +229,103 @@ def run_events(
                     [np.repeat(w_pre[None], K, 0), w_post[:, 1:]], axis=1)
         out.append(res)
     return out
+
+
+@dataclass
+class PreSwitch:
+    """The trajectories of a batch of faults (one sample each) up to the switching instant."""
+
+    faults: list[Fault]
+    st: Stepper  # at t_switch
+    S: torch.Tensor  # [nf] Total Action from clearing to t_switch
+    E_prev: torch.Tensor  # [nf] oscillation energy at t_switch
+    y02: np.ndarray  # [nf, n_g] (NaN where t_switch comes before the feature's span ends)
+    ang_t: np.ndarray  # [n_t] the y02 recording's instants
+    ang: np.ndarray  # [n_t, n_g + 1, nf] generator and reference bus angles
+    trace: tuple  # (t, E, omega) lists, recorded when ``keep``
+
+
+def pre_switch(plant: BatchPlant, faults: Sequence[Fault | int], t_switch: float | None = None,
+               h: float = DEFAULT_H, pre_combo: np.ndarray | None = None, keep: bool = False,
+               t_end: float | None = None) -> PreSwitch:
+    """Stage 1 of :func:`run_events`: every fault of ``faults`` (one sample each, sharing
+    t_fault / t_clear) from the equilibrium to ``t_switch``, with ``pre_combo`` in service (default
+    every DC off); the Total Action from clearing on and y02 are read on the way."""
+    case, m = plant.case, plant.model
+    sp = case.spec
+    t_switch = sp.t_switch if t_switch is None else t_switch
+    faults = [Fault.for_case(case, f) if isinstance(f, int) else f.resolved(case) for f in faults]
+    if not faults:
+        raise ConfigError("run_events: no faults")
+    tf = {(f.t_fault, f.t_clear) for f in faults}
+    if len(tf) != 1:
+        raise ConfigError(f"run_events: faults of one batch share t_fault/t_clear (got {tf})")
+    t_fault, t_clear = tf.pop()
+    t_last = t_switch if t_end is None else t_end
+    if not (0 < t_fault < t_clear <= t_switch and (t_end is None or t_switch < t_end)):
+        raise ConfigError(f"run_events: need 0 < t_fault < t_clear <= t_switch < t_end "
+                          f"({t_fault}, {t_clear}, {t_switch}, {t_last})")
+    rows = []
+    for f in faults:
+        if f.bus not in m.fault_buses:
+            raise ConfigError(f"run_events: bus {f.bus} has no fault device (fault buses: "
+                              f"{m.fault_buses})")
+        rows.append(m.fault_buses.index(f.bus))
+    y_of = {}
+    for f in faults:  # the fault reactance of this schedule (may differ from the case default)
+        y_of[f.bus] = 1.0 / complex(f.rf, f.xf)
+    nf = len(faults)
+    dev, dt = m.device, m.dtype
+    H, w_s = _energy_weights(plant)
+    gen_bf = [plant.bf_index(b) for b in case.gen_buses]
+    ref_bf = plant.bf_index(case.reference_bus)
+    st = Stepper(m, nf, h)
+    if pre_combo is not None:
+        n_c = len(case.dc_ids)
+        pre = np.asarray(pre_combo, np.uint8).reshape(n_c)
+        st.q = torch.as_tensor(pre[_dc_positions(plant)], dtype=dt, device=dev)[:, None].repeat(
+            1, nf)
+    k = torch.as_tensor(rows, device=dev)
+    yf = torch.as_tensor([y_of[f.bus] for f in faults], dtype=m.cdtype, device=dev)
+    saved_y = m.fault_yk.clone()
+    m.fault_yk[k] = yf
+    try:
+        _advance(st, t_fault, h)
+        st.set_fault(k)
+        _advance(st, t_clear, h)
+        st.set_fault(None)
+    finally:
+        m.fault_yk.copy_(saved_y)
+    # y02: the generator and reference bus angles from the breaker's opening on
+    # (tac.grid.features), read after each step until the feature's span is covered
+    t_rec = record_until(FEATURES, t_clear, sp.f_nominal, extra_reports=1)
+    ang_t, ang = [st.t], [st.bus_angles()[[*gen_bf, ref_bf]]]
+
+    def read_angles(s: Stepper) -> None:
+        if s.t <= t_rec + 1e-9:
+            ang_t.append(s.t)
+            ang.append(s.bus_angles()[[*gen_bf, ref_bf]])
+
+    E_prev = _energy(st.x, m, H, w_s)
+    S = torch.zeros(nf, dtype=dt, device=dev)
+    tr_t, tr_E, tr_w = [st.t], [E_prev], [_omega(m, st.x)]
+    S, E_prev = _advance(st, t_switch, h, S=S, E_prev=E_prev, H=H, w_s=w_s,
+                         rec=(tr_t, tr_E, tr_w) if keep else None, on_step=read_angles)
+    ang_t = np.array(ang_t)
+    ang = torch.stack(ang).cpu().numpy()  # [n_t, n_g + 1, nf]
+    y02 = np.full((nf, len(gen_bf)), np.nan)
+    for i in range(nf):  # NaN when switching comes before the span's end (no y02)
+        with contextlib.suppress(ValueError):
+            y02[i] = y02_from_angles(FEATURES, t_clear, sp.f_nominal, ang_t,
+                                     ang[:, :-1, i], ang[:, -1, i])
+    return PreSwitch(faults, st, S, E_prev, y02, ang_t, ang, (tr_t, tr_E, tr_w))
+
+
+def _energy_weights(plant: BatchPlant):
+    m = plant.model
+    H = torch.as_tensor(m.H, dtype=m.dtype, device=m.device)[:, None]
+    f_n = plant.case.spec.f_nominal
+    return H, (2 * math.pi * f_n if f_n else W_S_60HZ)
 
 
 def _dc_positions(plant: BatchPlant) -> list[int]:
