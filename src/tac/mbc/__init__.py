@@ -11,7 +11,12 @@ law (eq. 4), the offline superset of scenarios and the online nearest-scenario p
 
 from tac.mbc.action import ModalAction, total_action_eig, total_action_vanloan
 from tac.mbc.decide import MbcDecision, ModelBasedCoordinator
-from tac.mbc.initial import InitialCondition, batch_initial_condition, initial_condition
+from tac.mbc.initial import (
+    InitialCondition,
+    batch_initial_condition,
+    batch_initial_conditions,
+    initial_condition,
+)
 from tac.mbc.linear import BatchLinearizer, Linearizer, LinearModel
 from tac.mbc.tas import discrete_sensitivities, sensitivities, switching_law
 
@@ -24,6 +29,7 @@ __all__ = [
     "ModalAction",
     "ModelBasedCoordinator",
     "batch_initial_condition",
+    "batch_initial_conditions",
     "discrete_sensitivities",
     "initial_condition",
     "sensitivities",

@@ -20,11 +20,16 @@ from tac.grid.case import Case, load_case
 from tac.grid.fault import Fault
 from tac.grid.oc import OperatingCondition, resolve_oc
 from tac.mbc.action import total_action_eig
-from tac.mbc.initial import InitialCondition, batch_initial_condition, initial_condition
+from tac.mbc.initial import InitialCondition, batch_initial_conditions, initial_condition
 from tac.mbc.linear import check_q, make_linearizer
 from tac.mbc.tas import discrete_sensitivities, sensitivities, switching_law
 
 TAS_METHODS = ("relaxed", "discrete")
+
+
+def _fault_key(fault: Fault | int):
+    return fault if isinstance(fault, int) else (fault.bus, fault.t_fault, fault.t_clear,
+                                                 fault.xf, fault.rf)
 
 
 @dataclass
@@ -89,6 +94,7 @@ class ModelBasedCoordinator:
         self.lin = make_linearizer(self.case, self.oc, linearisation, engine=engine,
                                    cache_dir=cache_dir)
         self.linearisation = linearisation
+        self._ics: dict = {}  # prefetched initial conditions (batch), by fault
         self.w_s = 2 * np.pi * self.case.spec.f_nominal
 
     @property
@@ -98,8 +104,21 @@ class ModelBasedCoordinator:
 
     def initial(self, fault: Fault | int) -> InitialCondition:
         if self.linearisation == "batch":
-            return batch_initial_condition(self.lin.plant, self.case, fault, self.t0_mode)
+            ic = self._ics.pop(_fault_key(fault), None) or self.prefetch([fault])[0]
+            self._ics.pop(_fault_key(fault), None)
+            if isinstance(ic, Exception):
+                raise ic
+            return ic
         return initial_condition(self.engine, self.case, fault, self.t0_mode)
+
+    def prefetch(self, faults) -> list:
+        """The batch linearisation's x0 of several faults (one batch; sharing t_fault/t_clear),
+        kept for the next :meth:`initial` of each; a no-op list of None for ``andes``."""
+        if self.linearisation != "batch":
+            return [None] * len(faults)
+        ics = batch_initial_conditions(self.lin.plant, self.case, faults, self.t0_mode)
+        self._ics.update({_fault_key(f): ic for f, ic in zip(faults, ics, strict=True)})
+        return ics
 
     def horizon(self, ic: InitialCondition) -> float | None:
         if self.horizon_opt == "case":

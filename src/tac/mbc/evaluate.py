@@ -71,6 +71,11 @@ def compare_with_dataset(data_dir, ocs=None, faults=None, statuses: bool = True,
             mbcs.clear()  # one plant at a time, and its linear models
             clear_cache()
             mbcs[name] = ModelBasedCoordinator(case, OperatingCondition.from_dict(ev.oc), **kw)
+            faults = [Fault(**e.fault) for e in evs if e.oc["name"] == name]
+            try:  # the batch linearisation's x0 of the OC's faults in one batch
+                mbcs[name].prefetch(faults)
+            except TacError:
+                pass  # each event then tries alone, and says why it fails
         mbc = mbcs[name]
         fault = Fault(**ev.fault)
         try:  # MBC's x0 comes from a nonlinear run, which may fail one event: record why, go on

@@ -79,23 +79,42 @@ def initial_condition(engine, case, fault: Fault | int, t0: str = "clear") -> In
     return InitialCondition(fault, float(t_at), x0, y01, y02, S_pre)
 
 
-def batch_initial_condition(plant, case, fault: Fault | int, t0: str = "clear") -> InitialCondition:
-    """The same from the batch engine (``plant``: :class:`tac.grid.batch.run.BatchPlant`): x0 in
-    the batch model's flat states, y02 as its data sets read it (from a run to the case's
-    t_switch when x0 is taken before the feature's span ends)."""
+def batch_initial_conditions(plant, case, faults, t0: str = "clear") -> list:
+    """The same from the batch engine (``plant``: :class:`tac.grid.batch.run.BatchPlant`), for
+    several faults sharing t_fault / t_clear in one batch: per fault an InitialCondition (x0 in
+    the batch model's flat states, y02 as its data sets read it: from a run to the case's
+    t_switch when x0 is taken before the feature's span ends), or the SimulationError of a fault
+    whose run diverges before t0."""
     from tac.grid.batch.linearise import flat
     from tac.grid.batch.run import pre_switch
 
-    fault = resolve_fault(case, fault)
-    t_at = _t_at(case, fault, t0)
-    pre = pre_switch(plant, [fault], t_at)
-    if bool(pre.st.bad[0]):
-        raise SimulationError(f"batch engine: case {case.case_id}, OC {plant.oc.name}, fault bus "
-                              f"{fault.bus}: diverged before t0 (t={float(pre.st.bad_t[0]):.3f})")
-    m = plant.model
-    x0 = flat(m, pre.st.x) - flat(m, m.x0)
-    y02 = pre.y02[0]
+    faults = [resolve_fault(case, f) for f in faults]
+    t_at = {_t_at(case, f, t0) for f in faults}
+    if len(t_at) != 1:
+        raise ConfigError(f"MBC: faults of one batch share t0 (got {sorted(t_at)})")
+    t_at = t_at.pop()
+    pre = pre_switch(plant, faults, t_at)
+    y02 = pre.y02
     if np.isnan(y02).any() and t_at < case.spec.t_switch:
-        y02 = pre_switch(plant, [fault], case.spec.t_switch).y02[0]
-    S_pre = float(pre.S[0]) if t_at > fault.t_clear + 1e-9 else 0.0
-    return InitialCondition(fault, float(t_at), x0, plant.y01.copy(), y02, S_pre)
+        y02 = pre_switch(plant, faults, case.spec.t_switch).y02
+    m = plant.model
+    x_eq = flat(m, m.x0)
+    out = []
+    for i, f in enumerate(faults):
+        if bool(pre.st.bad[i]):
+            out.append(SimulationError(
+                f"batch engine: case {case.case_id}, OC {plant.oc.name}, fault bus {f.bus}: "
+                f"diverged before t0 (t={float(pre.st.bad_t[i]):.3f})"))
+            continue
+        x0 = flat(m, [x[:, i:i + 1] for x in pre.st.x]) - x_eq
+        S_pre = float(pre.S[i]) if t_at > f.t_clear + 1e-9 else 0.0
+        out.append(InitialCondition(f, float(t_at), x0, plant.y01.copy(), y02[i], S_pre))
+    return out
+
+
+def batch_initial_condition(plant, case, fault: Fault | int, t0: str = "clear") -> InitialCondition:
+    """:func:`batch_initial_conditions` of one fault (SimulationError when it diverges)."""
+    ic = batch_initial_conditions(plant, case, [fault], t0)[0]
+    if isinstance(ic, SimulationError):
+        raise ic
+    return ic
