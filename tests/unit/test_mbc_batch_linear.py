@@ -17,8 +17,15 @@ from tac.grid.batch.run import BatchPlant, run_events
 from tac.grid.fault import Fault
 from tac.mbc import ModelBasedCoordinator
 from tac.mbc.crosscheck import MU_TOL, ZETA_TOL, compare_modes
+from tac.mbc.linear import clear_cache
 
 FD_EPS = 1e-6
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _forget_models():
+    yield
+    clear_cache()  # the in-memory linear models are process-wide: leave none to other modules
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +122,43 @@ def test_batch_and_andes_linearisations_decide_alike(case, plant):
 def test_unknown_linearisation_is_refused(case):
     with pytest.raises(ConfigError, match=r"linearisation 'eig' must be one of \('andes', 'batch'\)"):
         ModelBasedCoordinator(case, "OC2", linearisation="eig")
+
+
+def test_crosscheck_summary_counts_what_meets_the_tolerances():
+    from tac.mbc.crosscheck import last_line, summarise
+
+    modes = [{"oc": "OC1", "rel_err": 0.001, "dzeta": 0.001},
+             {"oc": "OC1", "rel_err": 0.02, "dzeta": 0.0},  # eigenvalue off by 2 %
+             {"oc": "OC2", "rel_err": 0.0, "dzeta": -0.006}]  # damping off by 0.6 points
+    picks = [{"batch": 3, "andes": 3}, {"batch": 5, "andes": 4}, {"batch": 7},
+             {"batch": None, "batch_failed": "diverged"}]
+    s = summarise(modes, picks)
+    assert (s["n_modes"], s["modes_within"], s["ocs"]) == (3, 1, ["OC1", "OC2"])
+    assert s["max_rel_err_pct"] == pytest.approx(2.0) and s["max_dzeta_points"] == pytest.approx(0.6)
+    assert (s["n_events"], s["batch_picks"], s["andes_picks"], s["same_pick"]) == (4, 3, 2, 1)
+    assert last_line(s).startswith("linearisation 1/3 inter-area modes within 1 % and 0.5 points")
+    assert "same MBC pick 1/2 events where ANDES works; batch MBC picks on 3/4 events" in last_line(s)
+
+
+def test_crosscheck_refuses_andes_rows_of_another_case_or_linearisation(case, tmp_path, capsys):
+    import json
+
+    from tac.cli import main
+    from tac.errors import ArtifactError
+    from tac.mbc.crosscheck import _andes_rows
+
+    p = tmp_path / "rows.json"
+    p.write_text(json.dumps({"case_hash": "0" * 12, "rows": {}}))
+    with pytest.raises(ArtifactError, match="made for another case"):
+        _andes_rows(str(p), case)
+    p.write_text(json.dumps({"case_hash": case.hash, "linearisation": "batch", "rows": {}}))
+    with pytest.raises(ArtifactError, match="made with the batch linearisation"):
+        _andes_rows(str(p), case)
+    p.write_text(json.dumps([{"oc": "OC2", "fault_bus": 8, "mbc": 3}]))
+    assert _andes_rows(str(p), case) == {"OC2__f8": {"oc": "OC2", "fault_bus": 8, "mbc": 3}}
+    with pytest.raises(ConfigError, match="file not found"):
+        _andes_rows(str(tmp_path / "none.json"), case)
+    out = tmp_path / "rep"
+    rc = main(["validate", "linearisation", "--data", str(tmp_path / "nodata"), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and "--data" in err and "Traceback" not in err and not out.exists()

@@ -234,11 +234,15 @@ def write_report(out: Path, modes: list[dict], picks: list[dict], summ: dict, co
 
 def cmd_validate_linearisation(a) -> int:
     from tac.data.dataset import Dataset
+    from tac.errors import TacError
     from tac.grid.case import load_case
     from tac.grid.oc import OperatingCondition
 
     t0 = time.time()
-    ds = Dataset.open(a.data)
+    try:
+        ds = Dataset.open(a.data)
+    except TacError as exc:
+        raise ConfigError(f"--data {a.data}: {exc}") from exc
     case = load_case(ds.meta.case_name)
     if a.case and load_case(a.case).hash != case.hash:
         raise ConfigError(f"--case {a.case}: the data set {a.data} was made for "
