@@ -130,13 +130,17 @@ def test_crosscheck_summary_counts_what_meets_the_tolerances():
     modes = [{"oc": "OC1", "rel_err": 0.001, "dzeta": 0.001},
              {"oc": "OC1", "rel_err": 0.02, "dzeta": 0.0},  # eigenvalue off by 2 %
              {"oc": "OC2", "rel_err": 0.0, "dzeta": -0.006}]  # damping off by 0.6 points
+    for m, fz in zip(modes, (0.0, 0.003, 0.02), strict=True):  # the frozen-limit variant
+        m.update(rel_err_frozen=fz, dzeta_frozen=0.0)
     picks = [{"batch": 3, "andes": 3}, {"batch": 5, "andes": 4}, {"batch": 7},
              {"batch": None, "batch_failed": "diverged"}]
     s = summarise(modes, picks)
     assert (s["n_modes"], s["modes_within"], s["ocs"]) == (3, 1, ["OC1", "OC2"])
     assert s["max_rel_err_pct"] == pytest.approx(2.0) and s["max_dzeta_points"] == pytest.approx(0.6)
     assert (s["n_events"], s["batch_picks"], s["andes_picks"], s["same_pick"]) == (4, 3, 2, 1)
+    assert (s["modes_within_frozen"], s["max_rel_err_pct_frozen"]) == (2, pytest.approx(2.0))
     assert last_line(s).startswith("linearisation 1/3 inter-area modes within 1 % and 0.5 points")
+    assert "(2/3 with the limits frozen as ANDES has them)" in last_line(s)
     assert "same MBC pick 1/2 events where ANDES works; batch MBC picks on 3/4 events" in last_line(s)
 
 
@@ -162,3 +166,18 @@ def test_crosscheck_refuses_andes_rows_of_another_case_or_linearisation(case, tm
     rc = main(["validate", "linearisation", "--data", str(tmp_path / "nodata"), "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 1 and "--data" in err and "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.andes
+def test_frozen_limits_zero_the_rows_of_states_on_a_limit(plant):
+    from tac.grid.batch.linearise import at_limit_rows
+
+    m = plant.model
+    x = flat(m, m.x0)
+    assert len(at_limit_rows(m)) == 0  # Kundur OC2: no converter on a limit
+    k = state_names(m).index("s5_y REECA1 1")
+    x[k] = float(m.p["REECA1"].PMIN[0, 0])  # put one converter's power order on PMIN
+    assert at_limit_rows(m, x).tolist() == [k]
+    A, Af = jacobian(m, x=x), jacobian(m, x=x, frozen=True)
+    assert np.any(A[k] != 0) and np.all(Af[k] == 0)
+    np.testing.assert_array_equal(np.delete(Af, k, 0), np.delete(A, k, 0))

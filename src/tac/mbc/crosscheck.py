@@ -4,8 +4,9 @@ Per OC and status (every DC off, every DC on): the inter-area modes of ANDES's `
 electromechanical modes, speed and angle participation >= ``EM_SHARE``, 0.1-2 Hz, whose leading
 and leading antiphase machines lie in different areas: :func:`tac.design.dcs.classify`), each
 matched to the nearest eigenvalue of the batch model's ``A(q)``: relative eigenvalue error and
-damping-ratio difference. Per event of a data set: MBC's pick with each linearisation (ANDES's
-where its run works). Writes ``README.md``, ``linearisation.png`` and ``linearisation.json``.
+damping-ratio difference; the same with the batch model's anti-windup states that sit on a limit
+at the equilibrium frozen, as ANDES EIG has them (``frozen``). Per event of a data set: MBC's pick
+with each linearisation (ANDES's where its run works). Writes ``README.md``, ``linearisation.png`` and ``linearisation.json``.
 """
 
 from __future__ import annotations
@@ -66,53 +67,75 @@ def compare_modes(case, oc, statuses: dict[str, np.ndarray]) -> list[dict]:
 
     andes = Linearizer(case, oc)
     batch = BatchLinearizer(case, oc, plant=None)
+    frozen = BatchLinearizer(case, oc, plant=batch.plant, frozen=True)
+    from tac.grid.batch.linearise import at_limit_rows, state_names
+
+    names = state_names(batch.plant.model)
+    at_limit = [names[i] for i in at_limit_rows(batch.plant.model)]
     ss = andes.engine.ss
     buses = [int(b) for b in andes.engine.machine_buses]
     areas = _areas(ss)
     rows = []
     for name, q in statuses.items():
-        la, lb = andes.model(q), batch.model(q)
-        mb = lb.mu[lb.mu.imag > 0]
+        la = andes.model(q)
+        row = []
         for mu in inter_area_modes(la, buses, areas):
-            j = int(np.argmin(np.abs(mb - mu)))
-            rows.append({"oc": oc.name, "status": name, "andes": [mu.real, mu.imag],
-                         "batch": [float(mb[j].real), float(mb[j].imag)],
-                         "freq_hz": abs(mu.imag) / (2 * np.pi), "zeta_andes": zeta(mu),
-                         "zeta_batch": zeta(complex(mb[j])),
-                         "rel_err": float(abs(mb[j] - mu) / abs(mu)),
-                         "dzeta": zeta(complex(mb[j])) - zeta(mu)})
+            row.append({"oc": oc.name, "status": name, "andes": [mu.real, mu.imag],
+                        "freq_hz": abs(mu.imag) / (2 * np.pi), "zeta_andes": zeta(mu),
+                        "at_limit": at_limit})
+        for tag, lin in (("", batch), ("_frozen", frozen)):
+            lb = lin.model(q)
+            mb = lb.mu[lb.mu.imag > 0]
+            for r in row:
+                mu = complex(*r["andes"])
+                j = int(np.argmin(np.abs(mb - mu)))
+                r.update({f"batch{tag}": [float(mb[j].real), float(mb[j].imag)],
+                          f"zeta_batch{tag}": zeta(complex(mb[j])),
+                          f"rel_err{tag}": float(abs(mb[j] - mu) / abs(mu)),
+                          f"dzeta{tag}": zeta(complex(mb[j])) - zeta(mu)})
+        rows += row
     return rows
 
 
-def _andes_rows(path: str, case) -> dict[str, dict]:
-    """Rows of MBC with the ANDES linearisation, keyed ``OC__fBUS``: a ``tac experiment paper``
-    cache (results/mbc_cache.json made with ``--mbc-linearisation andes``) or the JSON list of
-    ``tac mbc compare --out``."""
+def _andes_rows(path: str, case, linearisation: str = "andes") -> dict[str, dict]:
+    """Rows of MBC with one linearisation, keyed ``OC__fBUS``: a ``tac experiment paper`` cache
+    (results/mbc_cache.json; ``--mbc-linearisation``) or the JSON list of ``tac mbc compare
+    --out``."""
+    flag = f"--{linearisation}-rows"
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"--andes-rows {path}: file not found")
+        raise ConfigError(f"{flag} {path}: file not found")
     try:
         raw = json.loads(p.read_text())
     except json.JSONDecodeError as exc:
-        raise ArtifactError(f"--andes-rows {path}: not JSON ({exc})") from exc
+        raise ArtifactError(f"{flag} {path}: not JSON ({exc})") from exc
     if isinstance(raw, dict):
         if raw.get("case_hash") != case.hash:
-            raise ArtifactError(f"--andes-rows {path}: made for another case (hash "
+            raise ArtifactError(f"{flag} {path}: made for another case (hash "
                                 f"{raw.get('case_hash')}, not {case.hash})")
-        if raw.get("linearisation", "andes") != "andes":
-            raise ArtifactError(f"--andes-rows {path}: made with the "
-                                f"{raw.get('linearisation')} linearisation, not ANDES's")
+        if raw.get("linearisation", "andes") != linearisation:
+            raise ArtifactError(f"{flag} {path}: made with the "
+                                f"{raw.get('linearisation', 'andes')} linearisation, not "
+                                f"{linearisation}")
         return dict(raw["rows"])
     return {f"{r['oc']}__f{r['fault_bus']}": r for r in raw}
 
 
-def compare_picks(data: str, ocs, andes_rows: dict | None, progress: bool) -> list[dict]:
-    """Per event: MBC's pick with the batch linearisation and with ANDES's (computed here on
-    ``ocs`` unless ``andes_rows`` holds them)."""
+def compare_picks(data: str, ocs, andes_rows: dict | None, progress: bool,
+                  batch_rows: dict | None = None) -> list[dict]:
+    """Per event: MBC's pick with the batch linearisation and with ANDES's (each computed here on
+    ``ocs`` unless ``batch_rows`` / ``andes_rows`` hold them)."""
     from tac.mbc.evaluate import compare_with_dataset
 
-    batch = compare_with_dataset(data, ocs=ocs, statuses=False, progress=progress,
-                                 linearisation="batch")
+    if batch_rows is None:
+        batch = compare_with_dataset(data, ocs=ocs, statuses=False, progress=progress,
+                                     linearisation="batch")
+    else:
+        batch = []
+        for key, r in sorted(batch_rows.items()):
+            oc, bus = key.split("__f")
+            if oc in ocs:
+                batch.append({"oc": oc, "fault_bus": int(bus), **r})
     if andes_rows is None:
         andes_rows = {f"{r['oc']}__f{r['fault_bus']}": r for r in compare_with_dataset(
             data, ocs=ocs, statuses=False, progress=progress, linearisation="andes")}
@@ -121,6 +144,7 @@ def compare_picks(data: str, ocs, andes_rows: dict | None, progress: bool) -> li
         key = f"{r['oc']}__f{r['fault_bus']}"
         a = andes_rows.get(key)
         row = {"event": key, "batch": r.get("mbc"), "batch_failed": r.get("failed"),
+               "oc": r["oc"],
                "regret_batch_pct": r.get("regret_pct")}
         if a is None:
             row["andes_failed"] = "not computed"
@@ -133,14 +157,18 @@ def compare_picks(data: str, ocs, andes_rows: dict | None, progress: bool) -> li
     return out
 
 
+def _within(modes: list[dict], tag: str = "") -> dict:
+    rel = np.array([m[f"rel_err{tag}"] for m in modes if f"rel_err{tag}" in m])
+    dz = np.abs([m[f"dzeta{tag}"] for m in modes if f"dzeta{tag}" in m])
+    return {f"modes_within{tag}": int(np.sum((rel <= MU_TOL) & (dz <= ZETA_TOL))),
+            f"max_rel_err_pct{tag}": float(100 * rel.max()) if len(rel) else float("nan"),
+            f"max_dzeta_points{tag}": float(100 * dz.max()) if len(dz) else float("nan")}
+
+
 def summarise(modes: list[dict], picks: list[dict]) -> dict:
-    rel = np.array([m["rel_err"] for m in modes])
-    dz = np.abs([m["dzeta"] for m in modes])
     both = [p for p in picks if "andes" in p and p["batch"] is not None]
     return {
-        "n_modes": len(modes), "modes_within": int(np.sum((rel <= MU_TOL) & (dz <= ZETA_TOL))),
-        "max_rel_err_pct": float(100 * rel.max()) if len(rel) else float("nan"),
-        "max_dzeta_points": float(100 * dz.max()) if len(dz) else float("nan"),
+        "n_modes": len(modes), **_within(modes), **_within(modes, "_frozen"),
         "n_events": len(picks), "batch_picks": sum(p["batch"] is not None for p in picks),
         "andes_picks": len(both), "same_pick": sum(p["andes"] == p["batch"] for p in both),
         "ocs": sorted({m["oc"] for m in modes}),
@@ -148,11 +176,17 @@ def summarise(modes: list[dict], picks: list[dict]) -> dict:
 
 
 def last_line(s: dict) -> str:
+    fz = (f" ({s['modes_within_frozen']}/{s['n_modes']} with the limits frozen as ANDES has "
+          f"them)" if "modes_within_frozen" in s and s["n_modes"] else "")
     return (f"linearisation {s['modes_within']}/{s['n_modes']} inter-area modes within "
             f"{100 * MU_TOL:g} % and {100 * ZETA_TOL:g} points (max {s['max_rel_err_pct']:.3f} %, "
-            f"{s['max_dzeta_points']:.3f} points); same MBC pick {s['same_pick']}/"
+            f"{s['max_dzeta_points']:.3f} points){fz}; same MBC pick {s['same_pick']}/"
             f"{s['andes_picks']} events where ANDES works; batch MBC picks on {s['batch_picks']}/"
             f"{s['n_events']} events")
+
+
+def _src(path: str | None) -> str:
+    return f"read from `{path}`" if path else "computed by this command"
 
 
 def write_report(out: Path, modes: list[dict], picks: list[dict], summ: dict, command: str,
@@ -177,7 +211,12 @@ def write_report(out: Path, modes: list[dict], picks: list[dict], summ: dict, co
     ax[0].legend(fontsize=8)
     ax[0].grid(alpha=0.3)
     ax[1].scatter([100 * m["rel_err"] for m in modes], [100 * abs(m["dzeta"]) for m in modes],
-                  s=12)
+                  s=12, label="MBC's batch A(q)")
+    fz = [m for m in modes if "rel_err_frozen" in m]
+    ax[1].scatter([100 * m["rel_err_frozen"] for m in fz],
+                  [100 * abs(m["dzeta_frozen"]) for m in fz], s=8, marker="x",
+                  color="tab:orange", label="limits frozen as in EIG")
+    ax[1].legend(fontsize=8, loc="lower right")
     ax[1].axvline(100 * MU_TOL, color="k", ls="--", lw=0.8)
     ax[1].axhline(100 * ZETA_TOL, color="k", ls="--", lw=0.8)
     ax[1].set_xscale("log")
@@ -201,20 +240,51 @@ def write_report(out: Path, modes: list[dict], picks: list[dict], summ: dict, co
          f"modes of ANDES's A(q) (speed + angle participation >= {EM_SHARE:g}, "
          f"{F_BAND[0]:g}-{F_BAND[1]:g} Hz, leading and antiphase machines in different areas), "
          f"every DC off and every DC on, each matched to the nearest batch eigenvalue. Picks: "
-         f"`{meta['data']}`, MBC with the data protocol (x0 at t_switch, horizon to t_end). "
+         f"`{meta['data']}`, MBC with the data protocol (x0 at t_switch, horizon to t_end); "
+         f"ANDES's picks {_src(meta.get('andes_rows'))}, the batch ones "
+         f"{_src(meta.get('batch_rows'))}. "
          f"Wall time {meta['wall_s']:.0f} s.", "",
          "| OCs | status | modes | within 1 % and 0.5 points | max rel. error % | max dzeta "
-         "points |", "|---|---|---:|---:|---:|---:|"]
-    for st in ("all off", "all on"):
-        ms = [m for m in modes if m["status"] == st]
-        if ms:
-            L.append(f"| {len(summ['ocs'])} | {st} | {len(ms)} | "
-                     f"{sum(m['rel_err'] <= MU_TOL and abs(m['dzeta']) <= ZETA_TOL for m in ms)} | "
-                     f"{100 * max(m['rel_err'] for m in ms):.3f} | "
-                     f"{100 * max(abs(m['dzeta']) for m in ms):.3f} |")
+         "points | limits frozen: within | max rel. error % | max dzeta points |",
+         "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for oc_set in (summ["ocs"], *[[o] for o in meta.get("limited_ocs", [])]):
+        for st in ("all off", "all on"):
+            ms = [m for m in modes if m["status"] == st and m["oc"] in oc_set]
+            if not ms:
+                continue
+            w, wf = _within(ms), _within(ms, "_frozen")
+            label = f"all {len(oc_set)}" if oc_set is summ["ocs"] else oc_set[0]
+            L.append(f"| {label} | {st} | {len(ms)} | {w['modes_within']} | "
+                     f"{w['max_rel_err_pct']:.3f} | {w['max_dzeta_points']:.3f} | "
+                     f"{wf['modes_within_frozen']} | {wf['max_rel_err_pct_frozen']:.3f} | "
+                     f"{wf['max_dzeta_points_frozen']:.3f} |")
+    if meta.get("limited_ocs"):
+        lim = {m["oc"]: m["at_limit"] for m in modes if m["oc"] in meta["limited_ocs"]}
+        ws = meta.get("wind_scale", {})
+        L += ["", "At " + "; ".join(f"{o} (wind scale {ws.get(o, float('nan')):g}; {len(v)} "
+                                    f"anti-windup states on a limit at the equilibrium: "
+                                    f"{', '.join(v[:3])}{' ...' if len(v) > 3 else ''})"
+                                    for o, v in sorted(lim.items()))
+              + " the converters sit on a power limit. ANDES EIG freezes such a state, so a DC there has no loop in "
+              "its A(q); MBC's batch linearisation differentiates from inside the limit, as the "
+              "nonlinear model moves off it (such a converter still answers a positive "
+              "modulation), and its damping with the DCs on differs from ANDES's there. With "
+              "those states frozen (`frozen`, the columns on the right) the batch modes match "
+              "ANDES's there too: the difference is that convention alone."]
     L += ["", f"MBC picks: {summ['batch_picks']} of {summ['n_events']} events with the batch "
           f"linearisation; ANDES's on {summ['andes_picks']}; the same pick on "
-          f"{summ['same_pick']} of those {summ['andes_picks']}.", ""]
+          f"{summ['same_pick']} of those {summ['andes_picks']}"]
+    if diff:
+        by_oc: dict[str, int] = {}
+        for p in diff:
+            by_oc[p["oc"]] = by_oc.get(p["oc"], 0) + 1
+        reg_b = np.mean([p["regret_batch_pct"] for p in diff])
+        reg_a = np.mean([p["regret_andes_pct"] for p in diff])
+        L[-1] += (f"; the {len(diff)} others are at " + ", ".join(
+            f"{o} ({n})" for o, n in sorted(by_oc.items())) + f", where the simulated regret "
+            f"of the batch pick is {reg_b:.2f} % on average against {reg_a:.2f} % for ANDES's")
+    L[-1] += "."
+    L.append("")
     if diff:
         L += ["Events where the picks differ (code; simulated regret of each pick):", "",
               "| event | batch | ANDES | regret batch % | regret ANDES % |", "|---|---:|---:|---:|---:|"]
@@ -253,17 +323,22 @@ def cmd_validate_linearisation(a) -> int:
     if bad:
         raise ConfigError(f"--ocs {a.ocs!r}: {bad} not in the data set ({sorted(ev_ocs)})")
     andes_rows = _andes_rows(a.andes_rows, case) if a.andes_rows else None
+    batch_rows = _andes_rows(a.batch_rows, case, "batch") if a.batch_rows else None
     n_c = len(case.dc_ids)
     statuses = {"all off": np.zeros(n_c), "all on": np.ones(n_c)}
     modes = []
     for name in names:
         modes += compare_modes(case, OperatingCondition.from_dict(ev_ocs[name]), statuses)
-    picks = compare_picks(a.data, names, andes_rows, progress=not a.quiet)
+    picks = compare_picks(a.data, names, andes_rows, progress=not a.quiet, batch_rows=batch_rows)
     summ = summarise(modes, picks)
+    limited = sorted({m["oc"] for m in modes if m["rel_err"] > MU_TOL or abs(m["dzeta"]) > ZETA_TOL
+                      if m["rel_err_frozen"] <= MU_TOL and abs(m["dzeta_frozen"]) <= ZETA_TOL})
     argv = sys.argv[3:] if sys.argv[1:3] == ["validate", "linearisation"] else sys.argv[1:]
     command = "tac validate linearisation " + shlex.join(argv)
     meta = {"case": case.case_id, "case_hash": case.hash, "data": str(a.data),
-            "andes_rows": a.andes_rows, "wall_s": time.time() - t0}
+            "andes_rows": a.andes_rows, "batch_rows": a.batch_rows, "limited_ocs": limited,
+            "wind_scale": {o: float(ev_ocs[o].get("wind_scale", 1.0)) for o in names},
+            "wall_s": time.time() - t0}
     out = Path(a.out or f"reports/mbc/linearisation_{case.case_id}")
     path = write_report(out, modes, picks, summ, command, meta)
     print(f"report: {path}")
@@ -282,6 +357,9 @@ def register(cli) -> None:
                    help="ANDES-linearisation MBC rows to compare the picks with (a paper "
                         "report's results/mbc_cache.json made with --mbc-linearisation andes, "
                         "or `tac mbc compare --out` JSON); default: computed here")
+    v.add_argument("--batch-rows", default=None,
+                   help="batch-linearisation MBC rows (a paper report's results/mbc_cache.json "
+                        "made with --mbc-linearisation batch); default: computed here")
     v.add_argument("--out", default=None,
                    help="report folder (default reports/mbc/linearisation_<case>)")
     v.add_argument("--quiet", action="store_true")

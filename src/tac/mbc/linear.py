@@ -145,8 +145,15 @@ class BatchLinearizer:
     linearisation = "batch"
 
     def __init__(self, case: Case | str, oc: OperatingCondition | str | None = None,
-                 plant=None, cache_dir: str | Path | None = None) -> None:
+                 plant=None, cache_dir: str | Path | None = None, frozen: bool = False) -> None:
+        """``frozen``: the states on an anti-windup limit at the equilibrium frozen, as ANDES EIG
+        has them (:func:`tac.grid.batch.linearise.at_limit_rows`); by default differentiated
+        from inside the limit, as the nonlinear model moves off it (a converter at zero output,
+        on its lower power limit, still answers its DC's positive modulation)."""
         self.case = case if isinstance(case, Case) else load_case(case)
+        self.frozen = frozen
+        if frozen:
+            self.linearisation = "batch-frozen"
         self.oc = resolve_oc(self.case, oc)
         self._plant = plant
         self._loops = None
@@ -174,7 +181,7 @@ class BatchLinearizer:
             from tac.grid.batch.run import _dc_positions
 
             m = self.plant.model
-            lp = dc_loops(m)
+            lp = dc_loops(m, frozen=self.frozen)
             pattern = np.abs(lp.A0)
             for r, c, blk in zip(lp.rows, lp.cols, lp.blocks, strict=True):
                 pattern[np.ix_(r, c)] += np.abs(blk)

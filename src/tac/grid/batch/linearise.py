@@ -44,10 +44,25 @@ def _sizes(m: BatchModel) -> list[int]:
     return [m.pd.dev[mod].n for mod, _ in m.keys]
 
 
+def at_limit_rows(m: BatchModel, x=None) -> np.ndarray:
+    """Flat rows of the anti-windup states sitting on a limit at ``x`` (default the equilibrium):
+    ANDES EIG freezes them (their row of A is zero); autograd differentiates from inside."""
+    x = flat(m, m.x0) if x is None else np.asarray(x, float)
+    start = np.cumsum([0] + _sizes(m))
+    rows = []
+    for i, lo, hi in m.clamps:
+        xi = x[start[i]:start[i + 1]]
+        lo = np.broadcast_to(lo.detach().cpu().numpy()[:, 0], xi.shape)
+        hi = np.broadcast_to(hi.detach().cpu().numpy()[:, 0], xi.shape)
+        rows += (start[i] + np.flatnonzero((xi <= lo) | (xi >= hi))).tolist()
+    return np.array(sorted(rows), int)
+
+
 def jacobian(m: BatchModel, q=None, x=None, chunk: int = 256,
-             ibr_iters: int = IBR_ITERS) -> np.ndarray:
+             ibr_iters: int = IBR_ITERS, frozen: bool = False) -> np.ndarray:
     """``df/dx`` ``[n_state, n_state]`` at state ``x`` (flat; default the equilibrium) and DC
-    status ``q`` (``[n_dc]`` in the model's IBRDC order; default all off), fault off."""
+    status ``q`` (``[n_dc]`` in the model's IBRDC order; default all off), fault off. ``frozen``:
+    the rows of the states on an anti-windup limit zeroed, as ANDES EIG has them."""
     n = m.n_state
     x_eq = torch.as_tensor(flat(m, m.x0) if x is None else np.asarray(x, float), dtype=m.dtype,
                            device=m.device)
@@ -74,6 +89,8 @@ def jacobian(m: BatchModel, q=None, x=None, chunk: int = 256,
             A[r0:r0 + B] = G.T.cpu().numpy()
     finally:
         m.ibr_iters = saved
+    if frozen:
+        A[at_limit_rows(m, None if x is None else x)] = 0.0
     return A
 
 
@@ -97,15 +114,15 @@ class DcLoops:
         return A
 
 
-def dc_loops(m: BatchModel, chunk: int = 256) -> DcLoops:
+def dc_loops(m: BatchModel, chunk: int = 256, frozen: bool = False) -> DcLoops:
     """The open-loop Jacobian and each DC's loop term (``1 + n_dc`` Jacobians)."""
-    A0 = jacobian(m, chunk=chunk)
+    A0 = jacobian(m, chunk=chunk, frozen=frozen)
     n_dc = m.pd.dev["IBRDC"].n if "IBRDC" in m.pd.dev else 0
     rows, cols, blocks = [], [], []
     for k in range(n_dc):
         e = np.zeros(n_dc)
         e[k] = 1.0
-        dA = jacobian(m, q=e, chunk=chunk) - A0
+        dA = jacobian(m, q=e, chunk=chunk, frozen=frozen) - A0
         nz = np.abs(dA) > 0
         r, c = np.flatnonzero(nz.any(axis=1)), np.flatnonzero(nz.any(axis=0))
         rows.append(r)
