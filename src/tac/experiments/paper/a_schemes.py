@@ -141,7 +141,9 @@ def render(res: dict, info: dict) -> list[str]:
     wecc = paper_case(info["case"])
     L = [f"Base OC {res['base_oc']}; S = the dataset's simulated Total Action of the combination "
          "each scheme picks; DIC = the model's argmin from the event's y01/y02; MBC = tac.mbc's "
-         f"switching law ({res['mbc_ocs']}; {_LIN.get(res.get('mbc_linearisation', 'andes'))}); "
+         f"switching law ({res['mbc_ocs']}"
+         + ("" if res["mbc_ocs"] == "skipped"
+            else f"; {_LIN.get(res.get('mbc_linearisation', 'andes'))}") + "); "
          "best = the argmin over all combinations.",
          "", "**The paper's faults** (ours; the paper's in brackets where it gives them):", ""]
     L += _paper_faults_table(res, sch, wecc)
