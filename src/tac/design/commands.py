@@ -13,6 +13,8 @@ def _dcs(args: argparse.Namespace) -> int:
     from tac.design.report import nonlinear_check, write_report
     from tac.grid.case import load_case
 
+    if args.k:
+        return _independent(args)
     command = (f"tac design dcs --case {shlex.quote(args.case)} --name {args.name} "
                f"--points {args.points:g} --swing-mhz {args.swing_mhz:g} --tw {args.tw:g}")
     case = load_case(args.case)
@@ -43,6 +45,49 @@ def _dcs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _independent(args: argparse.Namespace) -> int:
+    """``--k``: each DC tuned alone (no joint derating), then every gain times each k; one
+    overlay ``<name>-k<k>`` and one report per k, written only when every k passes."""
+    from tac.design.dcs import design_dcs, scale_design, write_overlay
+    from tac.design.openloop import damping
+    from tac.design.report import write_report, write_sweep_report
+    from tac.errors import ConfigError
+    from tac.experiments.paper.config import floats
+    from tac.grid.case import load_case
+
+    ks = floats(args.k, "--k")
+    if not ks or any(not k > 0 for k in ks):
+        raise ConfigError(f"--k {args.k!r}: expected comma-separated positive gain factors")
+    margin = args.margin if args.margin is not None else max(ks)
+    name = args.name if args.name != "residue" else "independent"
+    command = (f"tac design dcs --case {shlex.quote(args.case)} --name {name} --k {args.k} "
+               f"--margin {margin:g} --points {args.points:g} --swing-mhz {args.swing_mhz:g} "
+               f"--tw {args.tw:g}")
+    case = load_case(args.case)
+    base = design_dcs(case, oc=args.oc, design=name, n_modes=args.modes, points=args.points,
+                      swing_mhz=args.swing_mhz, Tw=args.tw, margin=margin)
+    scaled = scale_design(base, ks)  # refuses (nothing written) a k out of bounds
+    out = Path(args.out or f"reports/design/{case.case_id}-{name}")
+    for res in scaled:
+        rep = out / res.design.rsplit("-", 1)[1]
+        overlay = write_overlay(res, command, report=f"{rep.as_posix()}/README.md")
+        print(f"wrote {overlay}")
+        write_report(res, rep, command, overlay, note=_NOTE.format(m=margin))
+        fixed = res.interaction.get("fixed set")
+        print(f"design case={case.case_id} name={res.design} "
+              + " ".join(f"{d.dc_id}={100 * d.zeta_closed:.2f}%" for d in res.dcs)
+              + ("" if fixed is None else
+                 f" fixed_min={100 * min(damping(x) for x in fixed):.2f}%"))
+    print(f"wrote {write_sweep_report(base, scaled, out, command)}")
+    return 0
+
+
+_NOTE = ("Independently tuned: each DC designed alone (the others off) for its own mode, no joint "
+         "derating; its gain leaves room for {m:g} x itself (capped at K cap / {m:g}, halved until "
+         "the DC alone is stable at {m:g} x), then scaled by k; at this k each DC was checked "
+         "stable alone and inside its linear range.")
+
+
 def register(cli) -> None:
     p = cli.command("design", "dcs", help="design every DC of a case by the residue method "
                     "(writes the case's DC design overlay and a report)", func=_dcs)
@@ -59,3 +104,8 @@ def register(cli) -> None:
                    help="other designs of the case to put in the interaction table")
     p.add_argument("--no-nonlinear", action="store_true", help="skip the batch-engine check")
     p.add_argument("--out", default=None, help="report folder (default reports/design/<case>)")
+    p.add_argument("--k", default="", help="independently tuned DCs: gain factors, e.g. "
+                   "1,1.5,2,3 (one overlay <name>-k<k> each; a k where a DC is unstable alone or "
+                   "out of its linear range is refused)")
+    p.add_argument("--margin", type=float, default=None,
+                   help="with --k: room each DC's gain leaves (default the largest k)")

@@ -51,6 +51,7 @@ class DcDesign:
     Tw: float
     p_max_mw: float
     zeta_target: float
+    margin: float = 1.0  # the gain leaves room for margin x K (cap and stability alone)
     zeta_pred: float = math.nan
     zeta_closed: float = math.nan
     history: list[tuple[float, float]] = field(default_factory=list)  # (K, closed-loop zeta)
@@ -58,13 +59,14 @@ class DcDesign:
 
     @property
     def limited_by(self) -> str:
+        at = "" if self.margin == 1 else f" at {self.margin:g}x"
         if self.stability_cuts:
-            return f"stability (gain halved {self.stability_cuts}x)"
-        return "linear range (cap)" if self.capped else "target"
+            return f"stability{at} (gain halved {self.stability_cuts}x)"
+        return f"linear range{at} (cap)" if self.capped else "target"
 
     @property
     def capped(self) -> bool:
-        return abs(self.K) >= self.K_cap * (1 - 1e-6)
+        return abs(self.K) * self.margin >= self.K_cap * (1 - 1e-6)
 
     def params(self) -> dict:
         p = {"input": "diff" if self.bus2 is not None else "local"}
@@ -142,9 +144,13 @@ def _tuned_case(case: Case, params: dict[str, dict]) -> Case:
 
 def design_dcs(case: Case | str, oc: str | None = None, design: str = "residue", n_modes: int = 8,
                points: float = 0.05, swing_mhz: float = 20.0, Tw: float = 10.0,
-               iterations: int = 3, log=print) -> DesignResult:
-    """Design every DC of ``case`` (see the module docstring)."""
+               iterations: int = 3, margin: float = 1.0, log=print) -> DesignResult:
+    """Design every DC of ``case`` (see the module docstring). ``margin`` > 1 leaves each DC
+    room for its gain times ``margin``: capped at ``K_cap / margin`` and halved until the DC alone
+    is stable at ``margin`` times its gain (what :func:`scale_design` then checks at each k)."""
     t0 = time.perf_counter()
+    if not margin >= 1:
+        raise ConfigError(f"DC design: margin {margin!r} must be >= 1")
     case = case if isinstance(case, Case) else load_case(case)
     if len(case.dc_ids) > n_modes:
         raise ConfigError(f"case {case.case_id}: {len(case.dc_ids)} DCs need at least as many "
@@ -178,9 +184,9 @@ def design_dcs(case: Case | str, oc: str | None = None, design: str = "residue",
         k_cap = (d.p_max_mw / 100.0) / (abs(washout(jw, Tw) * leadlag(jw, comp.stages))
                                        * obs * swing)
         zt = m.zeta + points
-        k = gain_for_damping(R, m.mu, comp, Tw, zt, k_max=k_cap)
+        k = gain_for_damping(R, m.mu, comp, Tw, zt, k_max=k_cap / margin)
         dd = DcDesign(d.id, b1, m, kind, leaders, bus2, R, comp, comp.sign * k, k_cap, Tw,
-                      d.p_max_mw, zt)
+                      d.p_max_mw, zt, margin)
         lam = m.mu + R * (-dd.K * washout(m.mu, Tw) * leadlag(m.mu, comp.stages))
         dd.zeta_pred = damping(lam)
         designs.append(dd)
@@ -201,7 +207,7 @@ def design_dcs(case: Case | str, oc: str | None = None, design: str = "residue",
             want = dd.zeta_target - dd.mode.zeta
             if abs(dd.zeta_closed - dd.zeta_target) < 0.002 or gained <= 0:
                 continue
-            k_new = min(abs(dd.K) * want / gained, dd.K_cap)
+            k_new = min(abs(dd.K) * want / gained, dd.K_cap / margin)
             if abs(k_new - abs(dd.K)) / abs(dd.K) > 0.01:
                 dd.K, todo = math.copysign(k_new, dd.K), True
         log(f"closed loop, pass {it + 1}: " + ", ".join(
@@ -211,7 +217,7 @@ def design_dcs(case: Case | str, oc: str | None = None, design: str = "residue",
     for dd in designs:  # the gain that came closest to the target on the closed loop
         if dd.history:
             dd.K = min(dd.history, key=lambda kz: abs(kz[1] - dd.zeta_target))[0]
-    n_eig += _stabilise(case, ocx, designs, log)
+    n_eig += _stabilise(case, ocx, designs, log, scale=margin)
     cl = ClosedLoop(_tuned_case(case, {x.dc_id: x.params() for x in designs}), ocx)
     rows = {"no DC": [m.mu for m in modes]}
     for dd, ti in zip(designs, targets, strict=True):
@@ -225,11 +231,18 @@ def design_dcs(case: Case | str, oc: str | None = None, design: str = "residue",
                         swing_mhz, points, time.perf_counter() - t0, n_eig)
 
 
-def _stabilise(case: Case, ocx, designs: list[DcDesign], log, tries: int = 8) -> int:
-    """Halve each DC's gain until the DC alone adds no unstable eigenvalue anywhere in the plant
-    (the converter controls included, not only the tracked modes); returns the EIG runs made."""
+def _scaled(designs: list[DcDesign], scale: float) -> dict[str, dict]:
+    """The DCs' tuning with every gain times ``scale``."""
+    return {x.dc_id: {**x.params(), "K": _sig(x.K * scale)} for x in designs}
+
+
+def _stabilise(case: Case, ocx, designs: list[DcDesign], log, tries: int = 8,
+               scale: float = 1.0) -> int:
+    """Halve each DC's gain until the DC alone, at ``scale`` times its gain, adds no unstable
+    eigenvalue anywhere in the plant (the converter controls included, not only the tracked
+    modes); returns the EIG runs made."""
     n = 0
-    cl = ClosedLoop(_tuned_case(case, {x.dc_id: x.params() for x in designs}), ocx)
+    cl = ClosedLoop(_tuned_case(case, _scaled(designs, scale)), ocx)
     cl.eig([])
     base = cl.last_unstable
     todo = list(designs)
@@ -247,12 +260,60 @@ def _stabilise(case: Case, ocx, designs: list[DcDesign], log, tries: int = 8) ->
             dd.stability_cuts += 1
         log("unstable alone, gain halved: " + ", ".join(f"{d.dc_id} K={d.K:.4g}" for d in bad))
         todo = bad
-        cl = ClosedLoop(_tuned_case(case, {x.dc_id: x.params() for x in designs}), ocx)
+        cl = ClosedLoop(_tuned_case(case, _scaled(designs, scale)), ocx)
     raise ConfigError("DC design: " + ", ".join(d.dc_id for d in todo) + " still destabilise the "
                       f"plant after {tries} gain halvings")
 
 
-def write_overlay(res: DesignResult, command: str) -> Path:
+def scale_design(res: DesignResult, ks: list[float], log=print) -> list[DesignResult]:
+    """The independently tuned DCs of ``res`` with every gain times each k of ``ks``: one design
+    ``<design>-k<k>`` per k, with each DC's damping alone and the interaction rows there.
+
+    At every k each DC must stay inside its linear range (``|k K| <= K_cap``) and stable alone
+    (no unstable eigenvalue added to the plant with only that DC on); otherwise ConfigError naming
+    each DC, k and bound, before any design is returned (so nothing is written)."""
+    if not ks or any(not (k > 0 and math.isfinite(k)) for k in ks):
+        raise ConfigError(f"--k {ks!r}: gain factors must be positive numbers")
+    bad = [f"{d.dc_id} at k={k:g}: |K| = {abs(k * d.K):.4g} exceeds its linear-range cap "
+           f"{d.K_cap:.4g} (a {res.swing_mhz:g} mHz swing of gen {d.leaders[0]} would drive it "
+           f"past p_max = {d.p_max_mw:g} MW)"
+           for k in ks for d in res.dcs if abs(k * d.K) > d.K_cap * (1 + 1e-6)]
+    if bad:
+        raise ConfigError("DC design: gain refused: " + "; ".join(bad))
+    case = res.case
+    ocx = case.oc(res.oc_name)
+    idx = {m.index: i for i, m in enumerate(res.modes)}
+    out, n_eig = [], 0
+    for k in ks:
+        t0 = time.perf_counter()
+        dcs = [DcDesign(**{**d.__dict__, "K": _sig(d.K * k), "history": [],
+                           "margin": d.margin / k}) for d in res.dcs]
+        cl = ClosedLoop(_tuned_case(case, {x.dc_id: x.params() for x in dcs}), ocx)
+        cl.eig([])
+        base = cl.last_unstable
+        rows = {"no DC": [m.mu for m in res.modes]}
+        for d in dcs:
+            rows[f"{d.dc_id} alone"] = cl.track(res.modes, [d.dc_id])
+            if cl.last_unstable > base:
+                bad.append(f"{d.dc_id} at k={k:g}: K = {d.K:.4g} alone adds "
+                           f"{cl.last_unstable - base} unstable eigenvalue(s) to the plant "
+                           "(stability bound)")
+            d.zeta_closed = damping(rows[f"{d.dc_id} alone"][idx[d.mode.index]])
+        if case.spec.fixed_set:
+            rows["fixed set"] = cl.track(res.modes, list(case.spec.fixed_set))
+        rows["all DCs"] = cl.track(res.modes, case.dc_ids)
+        n_eig += cl.n_eig
+        log(f"k={k:g}: " + ", ".join(f"{d.dc_id} K={d.K:.4g} {100 * d.zeta_closed:.2f} %"
+                                     for d in dcs))
+        out.append(DesignResult(case, res.oc_name, f"{res.design}-k{k:g}", res.modes, res.kinds,
+                                dcs, rows, res.swing_mhz, res.points,
+                                time.perf_counter() - t0, cl.n_eig))
+    if bad:
+        raise ConfigError("DC design: gain refused: " + "; ".join(bad))
+    return out
+
+
+def write_overlay(res: DesignResult, command: str, report: str | None = None) -> Path:
     """The design's tuning as the case's DC design overlay (what ``--case id@design`` loads)."""
     case = res.case
     if case.path is None:
@@ -260,7 +321,7 @@ def write_overlay(res: DesignResult, command: str) -> Path:
     path = design_path(case.path, case.case_id, res.design)
     path.parent.mkdir(parents=True, exist_ok=True)
     head = [f"# DC design `{res.design}` of {case.case_id}: written by `{command}`",
-            f"# (residue method at {res.oc_name}; report: reports/design/{case.case_id}/README.md).",
+            f"# (residue method at {res.oc_name}; report: {report or f'reports/design/{case.case_id}/README.md'}).",
             "# Do not edit by hand: rerun the command.",
             f"design: {res.design}", "dcs:"]
     body = [f"  {dc}: " + yaml.safe_dump(p, default_flow_style=True, width=10_000,

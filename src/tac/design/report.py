@@ -39,8 +39,8 @@ def _dz(mu, base) -> str:
 
 
 def write_report(res: DesignResult, out: Path, command: str, overlay: Path,
-                 nonlinear: dict | None = None, other: dict[str, dict[str, list[complex]]] | None = None
-                 ) -> Path:
+                 nonlinear: dict | None = None, other: dict[str, dict[str, list[complex]]] | None = None,
+                 note: str | None = None) -> Path:
     """``out/README.md``, ``out/modes.png`` and ``out/design.json``."""
     out.mkdir(parents=True, exist_ok=True)
     case, modes = res.case, res.modes
@@ -55,7 +55,7 @@ def write_report(res: DesignResult, out: Path, command: str, overlay: Path,
           f"corrected on the closed-loop eigenvalues, capped so that the DC stays linear for a "
           f"{res.swing_mhz:g} mHz swing of the mode's leading machine, and halved until the DC "
           "alone adds no unstable eigenvalue to the whole plant (converter controls included). "
-          f"{MODULATION_LIMIT_NOTE}.",
+          f"{MODULATION_LIMIT_NOTE}.", *(["", note] if note else []),
           "", "## Open-loop modes (every DC off)", "",
           "| mode | f (Hz) | damping (%) | kind | leading machine vs antiphase (bus) |",
           "|---|---:|---:|---|---|"]
@@ -161,6 +161,90 @@ def _plot(res: DesignResult, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def write_sweep_report(base: DesignResult, scaled: list[DesignResult], out: Path,
+                       command: str) -> Path:
+    """``out/README.md`` and ``out/sweep.png``: the independently tuned DCs at each gain factor
+    k (each DC's damping alone, the fixed set's and all DCs' worst mode), one report per k below."""
+    out.mkdir(parents=True, exist_ok=True)
+    case = base.case
+    ks = [r.design.rsplit("-k", 1)[1] for r in scaled]
+    nominal = {d.dc_id: abs(d.K) for d in base.dcs}
+
+    def worst(res: DesignResult, label: str) -> tuple[float, int]:
+        dz = [100 * (damping(mu) - damping(b))
+              for mu, b in zip(res.interaction[label], res.interaction["no DC"], strict=True)]
+        return min(dz), int(np.argmin(dz))
+
+    md = [f"# Independently tuned DCs of {case.case_id}: gain sweep `{base.design}`", "",
+          f"Regenerate: `{command}`. One overlay per k (`--case {case.case_id}@{base.design}-k<k>`)"
+          f" and one report per k (`k<k>/README.md`).", "",
+          f"Each DC is designed alone by the residue method at {base.oc_name} (the others off) for "
+          f"its own target mode, for +{100 * base.points:.0f} points of damping, with no joint "
+          "derating (nothing is changed because of the other DCs); its gain leaves room for "
+          f"{base.dcs[0].margin:g} x itself (linear range and stability alone). Every gain is then "
+          "multiplied by k; at each k every DC was checked stable alone (closed-loop ANDES EIG, "
+          "the whole plant) and inside its linear range (|k K| <= K cap), as the command refuses "
+          "a k where one is not.", "",
+          "| DC | target | limited by | " + " | ".join(f"K at k={k}" for k in ks)
+          + " | K cap | " + " | ".join(f"damping alone k={k} (%)" for k in ks) + " |",
+          "|---|---|---|" + "---:|" * (2 * len(ks) + 1)]
+    for i, d in enumerate(base.dcs):
+        md.append(f"| {d.dc_id} | {d.mode.freq:.3f} Hz {d.kind} ({100 * d.mode.zeta:.2f} %) | "
+                  f"{d.limited_by} | " + " | ".join(f"{r.dcs[i].K:.4g}" for r in scaled)
+                  + f" | {d.K_cap:.4g} | "
+                  + " | ".join(f"{100 * r.dcs[i].zeta_closed:.2f}" for r in scaled) + " |")
+    md += ["", "Closed loop (ANDES EIG at the base OC): the least-damped mode and the mode that loses "
+           "most damping with the fixed set and with all DCs on, per k.", "",
+           "| k | fixed set: min damping (%) | fixed set: worst change (points) | all DCs: min "
+           "damping (%) | all DCs: worst change (points) |", "|---:|---:|---|---:|---|"]
+    for k, r in zip(ks, scaled, strict=True):
+        cells = []
+        for lab in ("fixed set", "all DCs"):
+            if lab not in r.interaction:
+                cells += ["-", "-"]
+                continue
+            v, w = worst(r, lab)
+            cells += [f"{100 * min(damping(x) for x in r.interaction[lab]):.2f}",
+                      f"M{w + 1} {r.modes[w].freq:.3f} Hz {v:+.2f}"]
+        md.append(f"| {k} | " + " | ".join(cells) + " |")
+    md += ["", "![sweep](sweep.png)", "", "`sweep.png`: left, each DC's damping of its own mode "
+           "alone against k; right, the worst damping change of any mode with the fixed set and "
+           "with all DCs on against k.", ""]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    kv = [float(k) for k in ks]
+    for i, d in enumerate(base.dcs):
+        ax[0].plot(kv, [100 * r.dcs[i].zeta_closed for r in scaled], "o-", label=d.dc_id)
+    ax[0].set_xlabel("gain factor k")
+    ax[0].set_ylabel("damping of its own mode, DC alone (%)")
+    ax[0].legend(fontsize=7)
+    for lab in ("fixed set", "all DCs"):
+        if all(lab in r.interaction for r in scaled):
+            ax[1].plot(kv, [worst(r, lab)[0] for r in scaled], "s-", label=lab)
+    ax[1].axhline(0, color="k", lw=0.6)
+    ax[1].set_xlabel("gain factor k")
+    ax[1].set_ylabel("worst damping change of any mode (points)")
+    ax[1].legend(fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{case.case_id}: independently tuned DCs `{base.design}`", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "sweep.png", dpi=110)
+    plt.close(fig)
+    (out / "sweep.json").write_text(json.dumps({
+        "case": case.case_id, "design": base.design, "oc": base.oc_name, "k": kv,
+        "K": {d.dc_id: [r.dcs[i].K for r in scaled] for i, d in enumerate(base.dcs)},
+        "K_nominal": nominal, "K_cap": {d.dc_id: d.K_cap for d in base.dcs},
+        "zeta_alone": {d.dc_id: [r.dcs[i].zeta_closed for r in scaled]
+                       for i, d in enumerate(base.dcs)}}, indent=1))
+    (out / "README.md").write_text("\n".join(md))
+    return out / "README.md"
 
 
 def _rel(p: Path) -> str:

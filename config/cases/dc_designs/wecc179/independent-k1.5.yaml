@@ -1,0 +1,12 @@
+# DC design `independent-k1.5` of wecc179: written by `tac design dcs --case wecc179 --name independent --k 1,1.5,2,3 --margin 3 --points 0.05 --swing-mhz 20 --tw 10`
+# (residue method at OC2; report: reports/design/wecc179-independent/k1.5/README.md).
+# Do not edit by hand: rerun the command.
+design: independent-k1.5
+dcs:
+  dc63: {input: local, K: 3751.1, Tw: 10.0, T1: 0.25923, T2: 0.085842, T3: 0.25923, T4: 0.085842, p_max_mw: 150.0, why: 'targets the 1.067 Hz local mode (3.47 %, gen 39 vs 137); input f(63); residue angle -61 deg, compensation +60 deg in 2 stage(s); damping alone 5.73 % (gain limited by stability at 2x (gain halved 1x))'}
+  dc79: {input: diff, bus2: 117, K: 2876.8, Tw: 10.0, T1: 0.37596, T2: 0.088602, T3: 0.0, T4: 0.0, p_max_mw: 150.0, why: 'targets the 0.872 Hz inter-area mode (2.09 %, gen 111 vs 76); input f(79) - f(117); residue angle -39 deg, compensation +38 deg in 1 stage(s); damping alone 7.59 %'}
+  dc107: {input: diff, bus2: 117, K: -675.56, Tw: 10.0, T1: 0.31708, T2: 0.082273, T3: 0.31708, T4: 0.082273, p_max_mw: 150.0, why: 'targets the 0.985 Hz inter-area mode (1.42 %, gen 117 vs 137); input f(107) - f(117); residue angle +107 deg, compensation +72 deg in 2 stage(s); damping alone 2.53 % (gain limited by stability at 2x (gain halved 1x))'}
+  dc140: {input: diff, bus2: 3, K: 149.47, Tw: 10.0, T1: 0.42499, T2: 0.089403, T3: 0.42499, T4: 0.089403, p_max_mw: 100.0, why: 'targets the 0.816 Hz inter-area mode (1.55 %, gen 139 vs 111); input f(140) - f(3); residue angle -83 deg, compensation +81 deg in 2 stage(s); damping alone 8.61 %'}
+  dc160: {input: diff, bus2: 139, K: -246.08, Tw: 10.0, T1: 0.1, T2: 0.33005, T3: 0.0, T4: 0.0, p_max_mw: 60.0, why: 'targets the 0.876 Hz inter-area mode (3.27 %, gen 3 vs 14); input f(160) - f(139); residue angle -149 deg, compensation -32 deg in 1 stage(s); damping alone 3.41 % (gain limited by stability at 2x (gain halved 4x))'}
+  dc112: {input: diff, bus2: 76, K: 836.06, Tw: 10.0, T1: 0.4081, T2: 0.09284, T3: 0.4081, T4: 0.09284, p_max_mw: 130.0, why: 'targets the 0.818 Hz inter-area mode (2.83 %, gen 111 vs 76); input f(112) - f(76); residue angle -79 deg, compensation +78 deg in 2 stage(s); damping alone 8.21 %'}
+  dc138: {input: local, K: 1187.5, Tw: 10.0, T1: 0.39813, T2: 0.071561, T3: 0.39813, T4: 0.071561, p_max_mw: 150.0, why: 'targets the 0.943 Hz local mode (1.58 %, gen 137 vs 14); input f(138); residue angle -89 deg, compensation +88 deg in 2 stage(s); damping alone 4.04 % (gain limited by stability at 2x (gain halved 1x))'}
