@@ -300,3 +300,49 @@ def test_delay_section_puts_delay_aware_dic_beside_delay_blind():
     g = "\n".join(g_differences._e({"summary": s, "t_switch": 2.55}, False))
     assert "Delay-aware DIC" in g and "tau 2 s +12.5 % (blind -50.0 %)" in g
     assert "Even the best combination for the delay" in g and "2 s (-3.3 %)" in g
+
+
+def test_interaction_section_says_where_the_fixed_set_starts_to_hurt(report_af, tmp_path):
+    """i: this plant's events from section a, other designs of a gain sweep beside it, and the
+    statement of the first k where the fixed set is worse than no DC."""
+    from tac.experiments.paper.i_interaction import gain_factor
+
+    out = tmp_path / "this"
+    shutil.copytree(report_af, out)
+    run_paper(_cfg(out, sections="i"))
+    i, a = _load(out, "i"), _load(report_af, "a")
+    ev = i["events_all"]
+    assert i["k"] is None and ev["n"] == a["n_events"]
+    assert ev["fixed_hurts"] == a["summary_all"]["fixed_worse_than_none"]
+    assert ev["headroom_mean_pts"] >= 0 and ev["dic_gap_to_best_mean_pts"] >= 0
+    assert i["delay"] is None  # no section e here
+    others = []
+    for k, hurts in ((1.0, 0), (2.0, 3)):
+        d = out.parent / f"k{k:g}"
+        (d / "results").mkdir(parents=True)
+        hurt = [{"oc": "OC2", "fault_bus": 7, "fixed_red_pct": -4.0}] * hurts
+        (d / "results" / "i.json").write_text(json.dumps(
+            {**i, "design": f"x-k{k:g}", "k": k, "compare": [],
+             "events_all": {**ev, "fixed_hurts": hurts, "hurt_events": hurt}}))
+        others.append(str(d))
+    run_paper(_cfg(out, sections="i", compare=",".join(others + [str(tmp_path / "nope")])))
+    text = (out / "README.md").read_text()
+    assert "## i." in text and "`x-k1`" in text and "`x-k2`" in text
+    assert "The fixed set starts to hurt at k = 2: worse than no DC on 3/" in text
+    assert "worse than no DC 0/" in text and "no `results/i.json`" in text
+    assert (out / "i_interaction.png").is_file()
+    with pytest.raises(ConfigError, match="needs section a"):
+        run_paper(_cfg(tmp_path / "empty", sections="i"))
+    assert gain_factor("independent-k1.5") == 1.5 and gain_factor("residue") is None
+
+
+def test_delay_section_on_chosen_faults_only(tmp_path):
+    """e with --delay-faults: only those events of the delay OCs are re-simulated."""
+    from tac.grid.case import load_case
+
+    bus = load_case("kundur").fault_buses[0]
+    run_paper(_cfg(tmp_path, sections="e", delays="0.5", delay_faults=str(bus),
+                   delay_model="none"))
+    e = _load(tmp_path, "e")
+    assert [r["fault_bus"] for r in e["rows"]] == [bus] and e["delay_model"] is None
+    assert e["summary"]["0.5"]["n"] == 1

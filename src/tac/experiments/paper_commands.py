@@ -16,7 +16,8 @@ def _paper(args: argparse.Namespace) -> int:
         gen_faults=args.gen_faults, gen_ocs=args.gen_ocs, gen_train_faults=args.gen_train_faults,
         lc_epochs=args.lc_epochs, lc_counts=args.lc_counts, lc_test_ocs=args.lc_test_ocs,
         lc_data=args.lc_data,
-        delays=args.delays, delay_ocs=args.delay_ocs, delay_model=args.delay_model,
+        delays=args.delays, delay_ocs=args.delay_ocs, delay_faults=args.delay_faults,
+        delay_model=args.delay_model,
         n_decide=args.n_decide, seed=args.seed,
         heldout_model=args.heldout_model, compare=args.compare, progress=not args.quiet,
     )
@@ -37,7 +38,8 @@ def register(cli) -> None:
     p.add_argument("--sections", default=",".join(SECTIONS),
                    help="comma list of sections to (re)compute: a TA per scheme, b case studies, "
                         "c unseen faults, d learning curve, e delays, f decision time, "
-                        "g differences, h DC designs side by side (default all)")
+                        "g differences, h DC designs side by side, i interaction strength (gain "
+                        "sweep of independently tuned DCs) (default all)")
     p.add_argument("--no-mbc", action="store_true", help="skip the model-based baseline (slow)")
     p.add_argument("--mbc-ocs", default="all",
                    help="OCs whose events get an MBC pick: base | all | OC1,OC2 (default all)")
@@ -45,8 +47,8 @@ def register(cli) -> None:
                    help="section h: a model trained without some OCs, scored on them (default "
                         "models/wecc179/eval/ocs-OC6-OC10/structured-ens5 on wecc179)")
     p.add_argument("--compare", default="",
-                   help="section h: other paper reports (other DC designs) to put beside this "
-                        "one, comma separated")
+                   help="sections h, i: other paper reports (other DC designs) to put beside "
+                        "this one, comma separated")
     p.add_argument("--faults-a", default="",
                    help="the headline faults of section a (default 157,69 on wecc179)")
     p.add_argument("--cases-b", default="",
@@ -69,10 +71,12 @@ def register(cli) -> None:
     p.add_argument("--delays", default=",".join(f"{d:g}" for d in DELAYS),
                    help="delays after fault clearing, s (default 0.149,0.5,1,2)")
     p.add_argument("--delay-ocs", default="base", help="OCs for section e: base | all | list")
+    p.add_argument("--delay-faults", default="",
+                   help="fault buses for section e, comma separated (default every fault)")
     p.add_argument("--delay-model", default="",
                    help="section e: a delay-aware model (tac train on data sets of several "
                         "--t-switch), decided with each delay beside delay-blind DIC "
-                        "(default per case: models/<case>/delay-aware if present)")
+                        "(default per case: models/<case>/delay-aware if present; none = without)")
     p.add_argument("--n-decide", type=int, default=1000, help="decisions timed in section f")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bars")

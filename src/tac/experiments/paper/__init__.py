@@ -21,10 +21,14 @@ e. Delay robustness, offline: DIC's combination switched at t_clear + tau, commu
    (nothing switched) and the fixed set switched at the case's t_switch.
 f. Decision time of the coordinator (every combination + argmin), p50 / p99.
 g. Where we differ from the paper and why, generated from the numbers above.
+h. DC designs side by side (this report's plant beside other designs' reports, ``--compare``).
+i. Interaction strength: the independently tuned designs ``<name>-k<k>`` (``tac design dcs
+   --k``) side by side: the fixed set against no DC and where it hurts, the headroom best - fixed,
+   DIC against the best, MBC and the delay rows where computed, and what the sweep shows.
 
 Layout: ``config`` (PaperConfig, section registry), ``context`` (inputs shared by the sections),
 ``schemes`` and ``mbc_cache`` (each scheme's pick per event), one module per section
-(``a_schemes`` ... ``g_differences``: ``TITLE``, ``run(ctx) -> result``, ``render(result, info) ->
+(``a_schemes`` ... ``i_interaction``: ``TITLE``, ``run(ctx) -> result``, ``render(result, info) ->
 Markdown lines``), ``report`` (README from the stored results) and ``runner`` (run_paper).
 To add a section: a module with those three names, and its key in ``config.SECTION_MODULES``.
 

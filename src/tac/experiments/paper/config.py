@@ -10,7 +10,8 @@ from tac.errors import ConfigError
 # section key -> module of this package, in report order (see the package docstring)
 SECTION_MODULES = {"a": "a_schemes", "b": "b_cases", "c": "c_generalisation",
                    "d": "d_learning_curve", "e": "e_delay", "f": "f_decision_time",
-                   "g": "g_differences", "h": "h_designs"}
+                   "g": "g_differences", "h": "h_designs",
+                   "i": "i_interaction"}
 SECTIONS = tuple(SECTION_MODULES)
 # per-case defaults: the paper's faults / cases exist only on WECC-179
 CASE_DEFAULTS = {
@@ -42,10 +43,11 @@ class PaperConfig:
     lc_data: str = ""  # default --data; e.g. a data set of sampled OCs (tac data generate --random-ocs)
     delays: str = ",".join(f"{d:g}" for d in DELAYS)
     delay_ocs: str = "base"
+    delay_faults: str = ""  # section e: fault buses (default every fault of those OCs)
     delay_model: str = ""  # section e: a delay-aware model (default per case, if it exists)
     n_decide: int = 1000
     heldout_model: str = ""  # section h: a model trained without some OCs (default per case)
-    compare: str = ""  # section h: other reports (of other DC designs), comma separated
+    compare: str = ""  # sections h, i: other reports (of other DC designs), comma separated
     seed: int = 0
     progress: bool = True
 

@@ -12,7 +12,7 @@ from tac.errors import ConfigError
 from tac.learn.data import switch_delay
 
 from . import plots
-from .config import CASE_DEFAULTS, floats
+from .config import CASE_DEFAULTS, floats, ints
 from .context import Context
 from .reference import PAPER, paper_case
 
@@ -42,7 +42,9 @@ def row_name(key: str) -> str:
 
 def delay_model(ctx: Context):
     """The delay-aware model of section e (--delay-model, else the case's default if present),
-    or None."""
+    or None (also for ``--delay-model none``)."""
+    if ctx.cfg.delay_model == "none":
+        return None
     path = ctx.cfg.delay_model or CASE_DEFAULTS.get(ctx.case.case_id, {}).get("delay_model")
     if not path or (not ctx.cfg.delay_model and not Path(path).exists()):
         return None
@@ -69,7 +71,8 @@ def _oc_rows(ctx: Context, oc: str, taus: list[float], aware=None) -> list[dict]
     from tac.grid.fault import Fault
 
     sp, nc = ctx.case.spec, all_combos(ctx.n_c)
-    evs = [ctx.event(oc, b) for b in ctx.faults(oc)]
+    only = ints(ctx.cfg.delay_faults, "--delay-faults")
+    evs = [ctx.event(oc, b) for b in (only or ctx.faults(oc))]
     faults = [Fault(**ev.fault) for ev in evs]
     dic = [ctx.coord.decide(ev.y0).code for ev in evs]
     uniq = sorted(set(dic))
