@@ -16,6 +16,7 @@
 #   design: 201 s; data: 873-893 s (k1, k3, two at a time while a third OC was still planned),
 #   658-664 s (k1.5, k2, two at a time); training: 308-332 s (k1, k3), 100-102 s (k1.5, k2);
 #   sections a,e,i: 450-461 s per design, four at a time; section i alone: 5-50 s.
+#   residue (alone on the machine's share): data 500 s, training 78 s, sections a,e,i 92 s.
 set -euo pipefail
 R=reports/paper/wecc179-interaction
 tac design dcs --case wecc179 --k 1,1.5,2,3
@@ -30,6 +31,14 @@ for k in 1 1.5 2 3; do
   tac experiment paper --case wecc179@$d --data data/$d --model runs/$d --out $out \
     --sections a,e,i --no-mbc --delay-faults 157,69 --delay-model none --quiet
 done
+# the default `residue` design on the same reduced set, for reference (its held-out row is the
+# shipped model models/wecc179/eval/ocs-OC6-OC10/structured-ens5 on this set's OC6 events)
+tac data generate --case wecc179@residue --out data/residue --engine batch --ocs OC2,OC6
+tac train --data data/residue --out runs/residue --split none --arch structured --width 64 \
+  --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 150 300 \
+  --batch-size 4 --folds 3 --group-by fault --threads 1 --quiet
+tac experiment paper --case wecc179@residue --data data/residue --model runs/residue \
+  --out $R/residue --sections a,e,i --no-mbc --delay-faults 157,69 --delay-model none --quiet
 tac experiment paper --case wecc179@independent-k1 --data data/independent-k1 \
   --model runs/independent-k1 --out $R --sections i --no-mbc --delay-faults 157,69 \
-  --delay-model none --compare $R/k1.5,$R/k2,$R/k3 --quiet
+  --delay-model none --compare $R/k1.5,$R/k2,$R/k3,$R/residue --quiet

@@ -291,7 +291,8 @@ def render(res: dict, info: dict) -> list[str]:
             h = d["heldout"]
             L.append(f"- `{d['design']}`: {h['spearman_mean']:.3f} / {h['spearman_min']:.3f}, "
                      f"{100 * h['top1']:.0f} %, {h['regret_mean_pct']:.2f} / "
-                     f"{h['regret_max_pct']:.2f} % ({h['n']} events, split {h['split']}).")
+                     f"{h['regret_max_pct']:.2f} % ({h['n']} events of this data set; model "
+                     f"`{h['model']}`, split {h['split']}).")
     hurt = [(d["design"], h) for d in designs for h in d["events_all"]["hurt_events"]]
     if hurt:
         L += ["", "Events where the fixed set is worse than no DC: " + "; ".join(
