@@ -10,13 +10,15 @@
 #         combination (128): 22 events x 128 = 2,816 simulations per design, batch engine
 #   model: one structured model (the shipped one's shape), 2 configs (150 / 300 epochs) x 3-fold
 #          CV grouped by fault, the chosen one retrained on every event (split none, 1 seed)
-#   section e: the paper's faults 157 and 69 at OC2 only (--delay-faults), tau 0.149/0.5/1/2 s
+#   section e: the 11 faults at the base OC2 (not OC6), tau 0.149/0.5/1/2 s
 #   MBC: not computed (--no-mbc)
 # Measured wall times (2 cores shared with other jobs, load average 9-19, everything niced):
 #   design: 201 s; data: 873-893 s (k1, k3, two at a time while a third OC was still planned),
 #   658-664 s (k1.5, k2, two at a time); training: 308-332 s (k1, k3), 100-102 s (k1.5, k2);
-#   sections a,e,i: 450-461 s per design, four at a time; section i alone: 5-50 s.
-#   residue (alone on the machine's share): data 500 s, training 78 s, sections a,e,i 92 s.
+#   sections a,i: about 25 s per design; section i alone: 5-50 s.
+#   residue: data 500 s, training 78 s. Section e on the 11 faults of OC2 (rerun as e,i, two at a
+#   time): 452-483 s (k1, k3), 290-294 s (k1.5, k2), 155 s (residue); each section's own wall
+#   time is on its "Regenerate" line.
 set -euo pipefail
 R=reports/paper/wecc179-interaction
 tac design dcs --case wecc179 --k 1,1.5,2,3
@@ -29,7 +31,7 @@ for k in 1 1.5 2 3; do
   out=$R/k$k
   [ "$k" = 1 ] && out=$R
   tac experiment paper --case wecc179@$d --data data/$d --model runs/$d --out $out \
-    --sections a,e,i --no-mbc --delay-faults 157,69 --delay-model none --quiet
+    --sections a,e,i --no-mbc --delay-model none --quiet
 done
 # the default `residue` design on the same reduced set, for reference (its held-out row is the
 # shipped model models/wecc179/eval/ocs-OC6-OC10/structured-ens5 on this set's OC6 events)
@@ -38,7 +40,7 @@ tac train --data data/residue --out runs/residue --split none --arch structured 
   --enc-hidden 128x2 --combo-hidden 64 --head-hidden none --lr 3e-3 --epochs 150 300 \
   --batch-size 4 --folds 3 --group-by fault --threads 1 --quiet
 tac experiment paper --case wecc179@residue --data data/residue --model runs/residue \
-  --out $R/residue --sections a,e,i --no-mbc --delay-faults 157,69 --delay-model none --quiet
+  --out $R/residue --sections a,e,i --no-mbc --delay-model none --quiet
 tac experiment paper --case wecc179@independent-k1 --data data/independent-k1 \
-  --model runs/independent-k1 --out $R --sections i --no-mbc --delay-faults 157,69 \
+  --model runs/independent-k1 --out $R --sections i --no-mbc \
   --delay-model none --compare $R/k1.5,$R/k2,$R/k3,$R/residue --quiet

@@ -220,6 +220,12 @@ def findings(designs: list[dict]) -> list[str]:
     return L
 
 
+def _bullets(designs: list[dict], key: str, intro: str, line) -> list[str]:
+    """A paragraph and one bullet per design that has ``key`` (``line`` of its value)."""
+    got = [d for d in designs if d.get(key)]
+    return ["", intro, ""] + [f"- `{d['design']}`: {line(d[key])}" for d in got] if got else []
+
+
 def render(res: dict, info: dict) -> list[str]:
     designs, missing = _designs(res)
     L = ["One report per DC design (its own plant, data set and DIC model; MBC only where "
@@ -271,28 +277,21 @@ def render(res: dict, info: dict) -> list[str]:
                 f"{dl['dic_vs_fixed_pct'][t]:+.1f} % ({dl['dic_worse_than_fixed'][t]} worse)"
                 if t in dl["dic_vs_fixed_pct"] else "-" for t in taus)
                 + f" | {dl['loss_vs_fixed_pct']:+.1f} % | {dl['fixed_pre_vs_fixed_pct']:+.1f} % |")
-    cvs = [d for d in designs if d.get("cv")]
-    if cvs:
-        L += ["", "Each DIC model's cross-validation (`tac train --folds`, the chosen config, mean "
-              "over the folds' validation events, which the fold's model did not see): Spearman, "
-              "top-1, regret mean / max, MAPE. DIC above is that config retrained on every "
-              "event (in-sample decisions, as the shipped model's section a):", ""]
-        for d in cvs:
-            c = d["cv"]
-            L.append(f"- `{d['design']}`: {c['folds']} folds grouped by {c['group_by']}, "
-                     f"{c['configs']} configs: Spearman {c['spearman']:.3f}, top-1 "
-                     f"{100 * c['top1']:.0f} %, regret {c['regret_pct']:.2f} / "
-                     f"{c['max_regret_pct']:.2f} %, MAPE {c['mape_pct']:.1f} % ({c['label']}).")
-    held = [d for d in designs if d.get("heldout")]
-    if held:
-        L += ["", "Held-out OCs (`--heldout-model`, a model trained without them): Spearman mean / "
-              "min, top-1, regret mean / max:", ""]
-        for d in held:
-            h = d["heldout"]
-            L.append(f"- `{d['design']}`: {h['spearman_mean']:.3f} / {h['spearman_min']:.3f}, "
-                     f"{100 * h['top1']:.0f} %, {h['regret_mean_pct']:.2f} / "
-                     f"{h['regret_max_pct']:.2f} % ({h['n']} events of this data set; model "
-                     f"`{h['model']}`, split {h['split']}).")
+    L += _bullets(designs, "cv", "Each DIC model's cross-validation (`tac train --folds`, the "
+                  "chosen config, mean over the folds' validation events, which the fold's model "
+                  "did not see): Spearman, top-1, regret mean / max, MAPE. DIC above is that "
+                  "config retrained on every event (in-sample decisions, as the shipped model's "
+                  "section a):", lambda c: (
+                      f"{c['folds']} folds grouped by {c['group_by']}, {c['configs']} configs: "
+                      f"Spearman {c['spearman']:.3f}, top-1 {100 * c['top1']:.0f} %, regret "
+                      f"{c['regret_pct']:.2f} / {c['max_regret_pct']:.2f} %, MAPE "
+                      f"{c['mape_pct']:.1f} % ({c['label']})."))
+    L += _bullets(designs, "heldout", "Held-out OCs (`--heldout-model`, a model trained without "
+                  "them): Spearman mean / min, top-1, regret mean / max:", lambda h: (
+                      f"{h['spearman_mean']:.3f} / {h['spearman_min']:.3f}, "
+                      f"{100 * h['top1']:.0f} %, {h['regret_mean_pct']:.2f} / "
+                      f"{h['regret_max_pct']:.2f} % ({h['n']} events of this data set; model "
+                      f"`{h['model']}`, split {h['split']})."))
     hurt = [(d["design"], h) for d in designs for h in d["events_all"]["hurt_events"]]
     if hurt:
         L += ["", "Events where the fixed set is worse than no DC: " + "; ".join(
