@@ -89,6 +89,8 @@ def test_a_data_set_records_the_dc_design_it_was_made_with():
     (["--modes", "2"], r"--modes 2: must be an integer >= 3 .*3 DCs"),
     (["--modes", "-1"], r"--modes -1: must be an integer >= 3"),
     (["--name", "../x"], r"--name '\.\./x': must be letters"),
+    (["--k", "1,2", "--margin", "0"], r"--margin 0: must be in \[1, inf\)"),
+    (["--k", "1,2", "--points", "-5"], r"--points -5: must be in \(0, 1\)"),
     (["--oc", "OC99"], r"operating condition 'OC99' not in case kundur"),
 ])
 def test_design_dcs_bad_option_names_it_and_writes_nothing(argv, message, tmp_path, monkeypatch,

@@ -39,6 +39,10 @@ def check_options(args: argparse.Namespace, case) -> None:
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", args.name):
         raise ConfigError(f"--name {args.name!r}: must be letters, digits, '_', '-' or '.' (it "
                           "names the overlay file)")
+    margin = getattr(args, "margin", None)
+    if margin is not None and not (math.isfinite(margin) and margin >= 1.0):
+        raise ConfigError(f"--margin {margin:g}: must be in [1, inf) (each DC's gain leaves room "
+                          "for this many times itself)")
     if args.oc is not None:
         case.oc(args.oc)  # ConfigError naming the case's OCs
 
@@ -101,6 +105,7 @@ def _independent(args: argparse.Namespace) -> int:
                f"--margin {margin:g} --points {args.points:g} --swing-mhz {args.swing_mhz:g} "
                f"--tw {args.tw:g}")
     case = load_case(args.case)
+    check_options(args, case)  # (the --points, --swing-mhz, ... ranges hold here too)
     base = design_dcs(case, oc=args.oc, design=name, n_modes=args.modes, points=args.points,
                       swing_mhz=args.swing_mhz, Tw=args.tw, margin=margin)
     scaled = scale_design(base, ks)  # refuses (nothing written) a k out of bounds
