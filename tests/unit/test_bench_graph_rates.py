@@ -36,10 +36,12 @@ def test_cpu_per_node_is_read_from_proc_and_agents_are_summed():
     try:
         group = SimpleNamespace(runs=[SimpleNamespace(popen=busy, node=SimpleNamespace(label="busy")),
                                       SimpleNamespace(popen=idle, node=SimpleNamespace(label="idle"))])
+        time.sleep(1.0)  # both past Python's start-up (whose CPU would count as the idle one's)
         start = (time.perf_counter(), node_cpu(group))
-        # until the busy one has used 0.2 s of CPU: a loaded (or throttled) machine gives it
-        # less than a core, and the figure must still be its share, not a fixed one
+        # at least 1 s, and until the busy one has used 0.2 s of CPU: a loaded (or throttled)
+        # machine gives it less than a core, and the figure must still be its share
         end = time.monotonic() + 30.0
+        time.sleep(1.0)
         while node_cpu(group)["busy"] - start[1]["busy"] < 0.2 and time.monotonic() < end:
             time.sleep(0.1)
         wall = time.perf_counter() - start[0]
